@@ -78,19 +78,26 @@ def latent_skill(run: Path, dt_ms: float, samples: int) -> float | None:
 
 
 def _frame(tables: list[Path]) -> pd.DataFrame:
-    frames = [pd.read_csv(d / "prediction_error.csv") for d in tables if (d / "prediction_error.csv").exists()]
+    # source: which table a row came from. Tables score different windows (a longer --horizon
+    # needs longer exact sequences), so figures compared with each other come from one table.
+    frames = [pd.read_csv(d / "prediction_error.csv").assign(source=i)
+              for i, d in enumerate(tables) if (d / "prediction_error.csv").exists()]
     if not frames:
-        return pd.DataFrame(columns=["model", "kind", "mode", "dt_ms", "horizon", "metric", "group", "value"])
+        return pd.DataFrame(columns=["model", "kind", "mode", "dt_ms", "horizon", "metric", "group", "value", "source"])
     df = pd.concat(frames)
     return df[(df.metric == "frame_rmse") & (df.group == "overall")]
 
 
 def _at(df: pd.DataFrame, dt_ms: float, steps: int | None = None, **match) -> float | None:
-    """The frame error at ``steps`` (default: 0.25 s) ahead, the lowest over ``match``'s rows."""
+    """The frame error at ``steps`` (default: 0.25 s) ahead, the lowest over ``match``'s rows of
+    the first table that has them (every model's figure at a Δt and horizon then comes from the
+    same windows, the tables being given in the same order)."""
     sel = df[np.isclose(df.dt_ms, dt_ms) & (df.horizon == (steps or horizon_steps(dt_ms)))]
     for key, value in match.items():
         sel = sel[sel[key] == value]
-    return float(sel.value.min()) if len(sel) else None  # min: the best mode of a fixed model
+    if not len(sel):
+        return None
+    return float(sel[sel.source == sel.source.min()].value.min())  # min: the best mode of a fixed model
 
 
 def _verdict(oks: list) -> bool | None:

@@ -135,7 +135,7 @@ class TDMPC2Learner:
         zs_all = torch.stack(zs)
         step_consistency = (zs_all[1:] - next_z).square().mean(dim=(1, 2))
         qs = m.Q(zs_all[:-1], action, dt, "all")
-        reward_logits = m.reward(zs_all[:-1], action, dt)
+        reward_logits = m.reward(zs_all[:-1], action, dt, next_z=zs_all[1:])
         reward_ce = m.two_hot.cross_entropy(reward_logits, reward).mean(dim=(1, 2))
         T = td.shape[0]  # H, or H - 1 with the in-sample target (no dataset action after the last step)
         value_ce = (m.two_hot.cross_entropy(qs[:, :T], td) * self._expectile_weight(qs[:, :T], td)).mean(dim=(2, 3))

@@ -29,7 +29,7 @@ import torch
 
 from tawm_data.errors import UserError
 from tawm_data.provenance import git_commit, versions
-from tawm_models.config import ModelConfig, from_dict
+from tawm_models.config import arch_from_dict
 from tawm_models.device import resolve_device
 
 FORMAT = "tawm-checkpoint/1"
@@ -140,7 +140,7 @@ def load_world_model(path: str | Path, device: str = "auto"):
     meta = ckpt.get("model", {})
     if "arch" not in meta or "model" not in ckpt.get("learner", {}):
         raise UserError(f"{path} is a {ckpt.get('kind')!r} checkpoint, not a TD-MPC2 world model")
-    model = WorldModel(from_dict(ModelConfig, meta["arch"]), meta["obs_dim"], meta["action_dim"],
+    model = WorldModel(arch_from_dict(meta["arch"]), meta["obs_dim"], meta["action_dim"],
                        meta["time_aware"], meta["train_dt"]).to(dev)
     model.load_state_dict(ckpt["learner"]["model"])
     model.eval()

@@ -55,17 +55,28 @@ class ModelConfig:
     integrator: Literal["euler", "rk4", "rk4-paper"] = "euler"
     """Time-aware dynamics integrator (tawm_models.time): euler is Eq. 2 with τ, the authors'
     config default and their best logs; rk4 the textbook method; rk4-paper Eq. 4 as written."""
-    tau: Literal["log10", "ln"] = "log10"
-    """τ(Δt): log10 = (log10 Δt + 5)·[Δt > 0] as the authors' code (default: exact z' = z at
-    Δt = 0, positive on the whole range); ln = max(0, ln Δt + 5) as the text, frozen below 6.7 ms."""
+    tau: Literal["linear", "log10", "ln"] = "linear"
+    """τ(Δt): linear = Δt / 50 ms (default, beyond the paper: the ODE's step, moving z in
+    proportion to the time it covers; docs/design.md §6); log10 = (log10 Δt + 5)·[Δt > 0] as the
+    authors' code (exact z' = z at Δt = 0, positive on the whole range); ln = max(0, ln Δt + 5)
+    as the text, frozen below 6.7 ms."""
     dt_input: Literal["log", "raw"] = "log"
     """Δt feature given to d, reward, Q and policy: normalised log Δt (default: on the scale of
     the other inputs) or raw seconds (the authors' code)."""
-    latent_norm: Literal["renorm", "authors"] = "renorm"
-    """Where SimNorm sits in time-aware dynamics. Both SimNorm d's output; authors: z' = z + τ·d
-    as their code, so each group of z' sums to 1 + τ, off the simplex the encoder targets live on
-    (the consistency loss has a floor); renorm (default): the integrated z' is renormalised,
-    z' = (z + τ·d)/(1 + τ), a point of the simplex, still exactly z at Δt = 0."""
+    latent_norm: Literal["exp", "renorm", "authors"] = "exp"
+    """How an integrated step moves z along d. exp (default, beyond the paper): d's raw output is
+    a log-rate and z' = SimNorm(log z + τ·d), z'_i ∝ z_i·exp(τ·d_i): on the simplex, exactly z at
+    τ = 0, and near z for small τ whatever d outputs (at init d ≈ 0: the model starts as a latent
+    hold). authors and renorm SimNorm d's output: authors z' = z + τ·d as their code, so each
+    group of z' sums to 1 + τ, off the simplex the encoder targets live on (the consistency loss
+    has a floor); renorm z' = (z + τ·d)/(1 + τ), on the simplex, exactly z at Δt = 0."""
+
+    reward_input: Literal["next-latent", "latent-action"] = "next-latent"
+    """What the reward head reads. latent-action: R(z, a) as TD-MPC2 and the authors; next-latent
+    (default, beyond both; Dreamer's choice): R(z') of the latent the step ends in, the state the
+    store's end-of-window reward is a function of (docs/design.md §3), so an action earns reward
+    only through where the dynamics take it. Trained offline, R(z, a) extrapolates in a: MPPI
+    found action sequences it scored 2.5× the data's (issue 13)."""
 
     dt_unit: Literal["period", "paper"] = "period"
     """The Δt that τ and the Δt input are computed from: period = the control period (default,
@@ -266,6 +277,16 @@ def config_dict(cfg) -> dict:
     return clean(asdict(cfg))
 
 
+ARCH_LEGACY = {"reward_input": "latent-action", "tau": "log10", "latent_norm": "renorm"}
+"""ModelConfig fields added after checkpoints were written, with the value such a checkpoint's
+model has (its stored config lacks the key; the new default would build another network)."""
+
+
+def arch_from_dict(data: dict) -> ModelConfig:
+    """The ModelConfig of a stored dict, reading a missing field as the model that had none."""
+    return from_dict(ModelConfig, {**ARCH_LEGACY, **data})
+
+
 def train_config_from_dict(data: dict) -> TrainConfig:
     """Rebuild a TrainConfig stored by :func:`config_dict`."""
     top = {k: v for k, v in data.items() if k not in ("dt", "arch", "learner", "mts3")}
@@ -274,7 +295,7 @@ def train_config_from_dict(data: dict) -> TrainConfig:
             top[key] = Path(top[key])
     if "split_fractions" in top:
         top["split_fractions"] = tuple(top["split_fractions"])
-    return TrainConfig(**top, dt=from_dict(DtConfig, data["dt"]), arch=from_dict(ModelConfig, data["arch"]),
+    return TrainConfig(**top, dt=from_dict(DtConfig, data["dt"]), arch=arch_from_dict(data["arch"]),
                        learner=from_dict(LearnerConfig, data["learner"]),
                        mts3=from_dict(Mts3Config, {k: tuple(v) if isinstance(v, list) else v
                                                    for k, v in data.get("mts3", {}).items()}))

@@ -51,6 +51,11 @@ class MPPIConfig:
     """Inverse temperature of the elite weights exp(temperature · (value − max value))."""
     warm_start: bool = True
     """Start each plan's mean from the previous plan, shifted by the time elapsed."""
+    prior_coef: float = 0.0
+    """Offline (beyond TD-MPC2): behaviour-regularised scoring. Each rollout step's return is
+    reduced by prior_coef × the mean squared distance between its action and the policy prior's
+    mean at that latent (reward units per step): the plan-time twin of the learner's TD3+BC term,
+    so MPPI does not buy model and value errors at actions the data never holds. 0: TD-MPC2."""
 
     def check(self) -> None:
         if min(self.iterations, self.num_samples, self.num_elites, self.horizon) < 1 or self.num_pi_trajs < 0:
@@ -60,6 +65,8 @@ class MPPIConfig:
                             f"num_pi_trajs ({self.num_pi_trajs}) < num_samples")
         if not 0 < self.min_std <= self.max_std:
             raise UserError(f"MPPI needs 0 < min_std <= max_std (got {self.min_std}, {self.max_std})")
+        if self.prior_coef < 0:
+            raise UserError(f"MPPI needs prior_coef >= 0 (got {self.prior_coef})")
 
 
 class PlanningModel(Protocol):
@@ -76,7 +83,9 @@ class PlanningModel(Protocol):
 
     def dynamics(self, z: torch.Tensor, a: torch.Tensor, dt: float) -> torch.Tensor: ...
 
-    def reward(self, z: torch.Tensor, a: torch.Tensor, dt: float) -> torch.Tensor: ...
+    def reward(self, z: torch.Tensor, a: torch.Tensor, dt: float, next_z: torch.Tensor) -> torch.Tensor:
+        """Reward of holding ``a`` for ``dt`` from z; ``next_z`` is dynamics(z, a, dt), which the
+        planner has already computed (a model whose reward reads the next latent uses it)."""
 
     def value(self, z: torch.Tensor, a: torch.Tensor, dt: float) -> torch.Tensor:
         """Terminal value Q(z, a) (TD-MPC2: the mean of two Q heads)."""
@@ -208,8 +217,12 @@ class MPPI:
         discounts = self._discounts_at(dt)
         G = None
         for t in range(actions.shape[0]):
-            r = model.reward(z, actions[t], dt)
-            z = model.dynamics(z, actions[t], dt)
+            z_next = model.dynamics(z, actions[t], dt)
+            r = model.reward(z, actions[t], dt, z_next)
+            if self.cfg.prior_coef:
+                _, mu = model.policy(z, dt, self.generator)
+                r = r - self.cfg.prior_coef * (actions[t] - mu).square().mean(-1, keepdim=True)
+            z = z_next
             G = r if G is None else G.add_(r, alpha=discounts[t])
         a, _ = model.policy(z, dt, self.generator)
         G.add_(model.value(z, a, dt), alpha=discounts[actions.shape[0]])

@@ -92,8 +92,10 @@ class WorldModelPlanning:
             z = self.model.dynamics(z, a, self._dt(dt))
         return z
 
-    def reward(self, z: torch.Tensor, a: torch.Tensor, dt: float) -> torch.Tensor:
-        return self.model.predict_reward(z, a, self._dt(dt))
+    def reward(self, z: torch.Tensor, a: torch.Tensor, dt: float, next_z: torch.Tensor | None = None) -> torch.Tensor:
+        if next_z is None and self.model.cfg.reward_input == "next-latent":
+            next_z = self.dynamics(z, a, dt)  # every application of the adjusted mode
+        return self.model.predict_reward(z, a, self._dt(dt), next_z)
 
     def value(self, z: torch.Tensor, a: torch.Tensor, dt: float) -> torch.Tensor:
         return self.model.Q(z, a, self._dt(dt), "avg")

@@ -30,14 +30,15 @@ from tawm_data.units import format_ms
 _FIVE_M = {"arch.preset": 5}
 _AUTHORS: dict[str, Any] = {
     "model": "tawm", **_FIVE_M, "arch.integrator": "euler", "arch.tau": "log10", "arch.dt_input": "raw",
-    "arch.dt_unit": "paper", "arch.latent_norm": "authors",
+    "arch.dt_unit": "paper", "arch.latent_norm": "authors", "arch.reward_input": "latent-action",
     "dt.sampler": "curriculum", "dt.low": 0.01, "dt.high": 0.5, "dt.curriculum_high": [0.2, 0.3],
     "dt.curriculum_updates": [100_000, 200_000], "dt.per": "episode",
     "learner.entropy": "authors", "learner.discount_per": "step", "learner.reward": "end",
 }
 CONFIGS: dict[str, dict[str, Any]] = {
     "default": {},
-    "tdmpc2": {"model": "fixed", "dt.fixed": 0.025, **_FIVE_M, "learner.entropy": "scaled",
+    "tdmpc2": {"model": "fixed", "dt.fixed": 0.025, **_FIVE_M, "arch.reward_input": "latent-action",
+               "learner.entropy": "scaled",
                "learner.discount_per": "step", "learner.reward": "end"},
     "authors": _AUTHORS,
     "paper": {**_AUTHORS, "arch.integrator": "rk4-paper"},

@@ -39,7 +39,22 @@ def tau_log10(dt: torch.Tensor) -> torch.Tensor:
     return torch.where(dt > 0, torch.log10(dt.clamp_min(1e-30)) + 5.0, torch.zeros_like(dt))
 
 
-TAU: dict[str, Callable[[torch.Tensor], torch.Tensor]] = {"log10": tau_log10, "ln": tau_ln}
+TAU_LINEAR_REF = 0.05
+"""Δt at which the ``linear`` τ is 1: the top of the paper's training range, 50 ms."""
+
+
+def tau_linear(dt: torch.Tensor) -> torch.Tensor:
+    """τ(Δt) = Δt / 50 ms: Eq. 2 as the Euler step of an ODE, z' = z + d·Δt, in units of the
+    training range's top (beyond the paper, whose τ is logarithmic).
+
+    A step moves the latent in proportion to the time it covers, so 1 ms moves it 1/50 as far
+    as 50 ms and z' → z as Δt → 0 at the rate physics does. With the log τs a 1 ms step moves
+    it 54 % as far as a 50 ms one (τ = 2 vs 3.70), and d alone must learn to stand still.
+    """
+    return dt / TAU_LINEAR_REF
+
+
+TAU: dict[str, Callable[[torch.Tensor], torch.Tensor]] = {"log10": tau_log10, "ln": tau_ln, "linear": tau_linear}
 
 # --------------------------------------------------------------------------------------------
 # The Δt feature appended to the inputs of d, reward, Q and policy (never the encoder).

@@ -6,6 +6,7 @@ reward R; an ensemble of Q heads; a Gaussian policy prior p, tanh-squashed.
 - ``time_aware=False`` (the fixed-Δt baseline): z' = D(z, a), trained on one Δt.
 - ``time_aware=True``: z' = z + d(z, a, Δt)·τ(Δt) integrated by a named integrator
   (tawm_models.time); reward, Q and policy take Δt as an input; the encoder does not (§4.1.2).
+- The reward head reads (z, a) as TD-MPC2's, or the latent the step ends in (``reward_input``).
 
 Every method works on batches with any leading shape; ``dt`` is a tensor (or float) that
 broadcasts against the leading shape — one Δt per sample, shape (B,) for (B, L) or (H, B, L)
@@ -15,13 +16,14 @@ latents — in seconds (the control period of docs/design.md §1).
 from __future__ import annotations
 
 import copy
+import functools
 
 import torch
 from torch import nn
 
 from tawm_data.errors import UserError
 from tawm_data.units import format_ms
-from tawm_models.activations import SimNorm
+from tawm_models.activations import SimNorm, simnorm
 from tawm_models.config import ModelConfig
 from tawm_models.layers import LOG_2PI, EnsembleMLP, TwoHot, init_weights, mlp, param_count
 from tawm_models.time import DT_INPUT, INTEGRATORS, TAU
@@ -38,7 +40,17 @@ def _step_renorm(z: torch.Tensor, k: torch.Tensor, s: torch.Tensor) -> torch.Ten
     return torch.addcmul(z, k, s) / (1.0 + s)
 
 
-LATENT_NORMS = {"authors": _step_authors, "renorm": _step_renorm}
+def _step_exp(z: torch.Tensor, k: torch.Tensor, s: torch.Tensor, group: int) -> torch.Tensor:
+    """SimNorm(log z + s·k): a multiplicative step on each simplex, z'_i ∝ z_i·exp(s·k_i), with k
+    d's raw output read as a log-rate (so d has no SimNorm). Exactly z at s = 0, on the simplex
+    at every s, and a small τ moves z by a small amount whatever k is: identity is the default."""
+    moved = simnorm(torch.addcmul(torch.log(z.clamp_min(_LOG_FLOOR)), k, s), group)
+    return torch.where(s == 0, z, moved)  # softmax(log z) is z only up to rounding
+
+
+_LOG_FLOOR = 1e-30
+LATENT_NORMS = {"authors": _step_authors, "renorm": _step_renorm, "exp": _step_exp}
+"""How an integrated step moves z along slope k by s (ModelConfig.latent_norm)."""
 
 
 class WorldModel(nn.Module):
@@ -58,8 +70,10 @@ class WorldModel(nn.Module):
         self.train_dt = None if time_aware else float(train_dt)
         lat, hid, extra = cfg.latent_dim, 2 * [cfg.mlp_dim], int(time_aware)
         self._encoder = mlp(obs_dim, max(cfg.num_enc_layers - 1, 1) * [cfg.enc_dim], lat, SimNorm(cfg.simnorm_dim))
-        self._dynamics = mlp(lat + action_dim + extra, hid, lat, SimNorm(cfg.simnorm_dim))
-        self._reward = mlp(lat + action_dim + extra, hid, cfg.num_bins)
+        # With the exp step d's output is a log-rate, not a simplex point (see _step_exp).
+        d_act = None if time_aware and cfg.latent_norm == "exp" else SimNorm(cfg.simnorm_dim)
+        self._dynamics = mlp(lat + action_dim + extra, hid, lat, d_act)
+        self._reward = mlp(lat + (action_dim if cfg.reward_input == "latent-action" else 0) + extra, hid, cfg.num_bins)
         self._pi = mlp(lat + extra, hid, 2 * action_dim)
         self._Qs = EnsembleMLP(cfg.num_q, lat + action_dim + extra, hid, cfg.num_bins, dropout=cfg.dropout)
         self.apply(init_weights)
@@ -73,6 +87,8 @@ class WorldModel(nn.Module):
             tau, feat = self._tau, self._dt_input
             self._tau, self._dt_input = (lambda t: tau(0.1 * t)), (lambda t: feat(0.1 * t))
         self._integrate, self._step = INTEGRATORS[cfg.integrator], LATENT_NORMS[cfg.latent_norm]
+        if cfg.latent_norm == "exp":
+            self._step = functools.partial(_step_exp, group=cfg.simnorm_dim)
 
     # -- bookkeeping ------------------------------------------------------------------------
     @property
@@ -148,13 +164,19 @@ class WorldModel(nn.Module):
 
     next = dynamics  # TD-MPC2's name
 
-    def reward(self, z: torch.Tensor, a: torch.Tensor, dt=None) -> torch.Tensor:
-        """Reward logits (..., num_bins); :meth:`predict_reward` gives the scalar."""
-        return self._reward(self._with_dt([z, a], dt))
+    def reward(self, z: torch.Tensor, a: torch.Tensor, dt=None, next_z: torch.Tensor | None = None) -> torch.Tensor:
+        """Reward logits (..., num_bins) of holding ``a`` for Δt from z; :meth:`predict_reward`
+        gives the scalar. With ``reward_input`` next-latent the head reads the latent the step
+        ends in: ``next_z`` when the caller has it (the rollout's own), else this model's step."""
+        if self.cfg.reward_input == "latent-action":
+            return self._reward(self._with_dt([z, a], dt))
+        if next_z is None:
+            next_z = self.dynamics(z, a, dt)
+        return self._reward(self._with_dt([next_z], dt))
 
-    def predict_reward(self, z: torch.Tensor, a: torch.Tensor, dt=None) -> torch.Tensor:
+    def predict_reward(self, z: torch.Tensor, a: torch.Tensor, dt=None, next_z: torch.Tensor | None = None) -> torch.Tensor:
         """Expected reward (..., 1) of holding ``a`` for Δt from z."""
-        return self.two_hot.decode(self.reward(z, a, dt))
+        return self.two_hot.decode(self.reward(z, a, dt, next_z))
 
     def pi(self, z: torch.Tensor, dt=None, generator: torch.Generator | None = None) -> tuple[torch.Tensor, dict]:
         """Sample the tanh-squashed Gaussian policy prior: (action, info) with info's ``mu``

@@ -42,3 +42,20 @@ def test_learning_curve_lists_held_out_losses_per_run_and_checkpoint(runs, monke
     lines = capsys.readouterr().out.strip().splitlines()
     assert "model_loss" in lines[0] and "train_episodes" in lines[0]
     assert len(lines) == 1 + 2 * 2 and {line.split()[0] for line in lines[1:]} == {"tawm", "fixed"}  # updates 0, 2
+
+
+def test_figures_compared_at_one_dt_and_horizon_come_from_one_table(tmp_path):
+    # A longer --horizon run scores other (fewer) windows: a model's lower error there must not be
+    # set against the other model's error on the first table's windows.
+    import pandas as pd
+
+    targets = runpy.run_path(str(SCRIPT))
+    rows = lambda tawm, fixed: pd.DataFrame({  # noqa: E731
+        "model": ["tawm", "fixed"], "kind": ["tawm", "fixed"], "mode": ["", ""], "dt_ms": [25.0, 25.0],
+        "horizon": [10, 10], "metric": ["frame_rmse"] * 2, "group": ["overall"] * 2, "value": [tawm, fixed]})
+    for name, (t, f) in {"main": (0.30, 0.26), "long": (0.37, 0.20)}.items():
+        (tmp_path / name).mkdir()
+        rows(t, f).to_csv(tmp_path / name / "prediction_error.csv", index=False)
+    df = targets["_frame"]([tmp_path / "main", tmp_path / "long"])
+    t, f = (targets["_at"](df, 25.0, 10, model=m) for m in ("tawm", "fixed"))
+    assert (t, f) == (0.30, 0.26)

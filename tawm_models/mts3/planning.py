@@ -56,8 +56,10 @@ class LatentHeads:
         """The observation that reward, value and policy see: (..., obs_dim)."""
         return z[..., : self.obs_dim]
 
-    def reward(self, z: torch.Tensor, a: torch.Tensor, dt: float) -> torch.Tensor:
-        return self.latent.reward(self.latent.encode(self.predicted_obs(z)), a, dt)
+    def reward(self, z: torch.Tensor, a: torch.Tensor, dt: float, next_z: torch.Tensor | None = None) -> torch.Tensor:
+        # A next-latent reward head reads the TD-MPC2 latent of MTS3's predicted next observation.
+        nz = None if next_z is None else self.latent.encode(self.predicted_obs(next_z))
+        return self.latent.reward(self.latent.encode(self.predicted_obs(z)), a, dt, nz)
 
     def value(self, z: torch.Tensor, a: torch.Tensor, dt: float) -> torch.Tensor:
         return self.latent.value(self.latent.encode(self.predicted_obs(z)), a, dt)

@@ -24,7 +24,7 @@ class PointMass:
     def dynamics(self, z, a, dt):
         return z + self.speed * dt * a
 
-    def reward(self, z, a, dt):
+    def reward(self, z, a, dt, next_z=None):
         return -(self.dynamics(z, a, dt) - self.goal).square().sum(-1, keepdim=True)
 
     def value(self, z, a, dt):
@@ -106,3 +106,13 @@ def test_bad_settings_are_user_errors():
 def test_policy_alone_acts_with_the_prior_mean():
     model = PointMass(torch.zeros(2, 2))
     assert torch.equal(act_with_policy(model, torch.ones(2, 2), 0.01), torch.zeros(2, 2))
+
+
+def test_prior_coef_trades_return_for_closeness_to_the_prior():
+    # One step, goal 0.6 on x, prior mean 0: maximise -(a - 0.6)² - c·(a_x² + a_y²)/2, whose
+    # optimum is a_x = 0.6 / (1 + c/2): 0.6 without the term, 0.3 at c = 2, near 0 at c = 100.
+    for c, want in ((0.0, 0.6), (2.0, 0.3), (100.0, 0.6 / 51)):
+        _, action = _plan([[0.6, 0.0]], horizon=1, prior_coef=c)
+        assert abs(action[0, 0] - want) < 0.06 and abs(action[0, 1]) < 0.06, (c, action)
+    with pytest.raises(UserError, match="prior_coef"):
+        MPPIConfig(prior_coef=-1.0).check()

@@ -7,7 +7,7 @@ import math
 import pytest
 import torch
 
-from tawm_models.time import INTEGRATORS, NETWORK_CALLS, dt_input_log, tau_ln, tau_log10
+from tawm_models.time import INTEGRATORS, NETWORK_CALLS, dt_input_log, tau_linear, tau_ln, tau_log10
 from tests.tawm_models.wm_helpers import one_thread  # noqa: F401
 
 pytestmark = pytest.mark.usefixtures("one_thread")
@@ -19,6 +19,8 @@ def test_tau_maps():
     # ln: zero (frozen dynamics) below e^-5 s = 6.74 ms, as the docstring warns
     assert tau_ln(dt).tolist()[:3] == [0.0, 0.0, 0.0]
     assert tau_ln(dt)[3].item() == math.log(7e-3) + 5 > 0
+    # linear: the time a step covers, in 50 ms units (zero at zero, 1 at the range's top)
+    assert tau_linear(dt).tolist() == pytest.approx([0.0, 0.02, 0.12, 0.14, 1.0], rel=1e-12)
 
 
 def test_log_dt_input_maps_the_paper_range_to_unit_interval():

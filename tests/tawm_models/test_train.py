@@ -19,6 +19,7 @@ from tawm_models.agent import TDMPC2Learner
 from tawm_models.checkpoint import load_checkpoint, load_world_model
 from tawm_models.config import DtConfig, LearnerConfig, ModelConfig, TrainConfig
 from tawm_models.train import Run, dt_stages, train
+from tawm_models.world_model import WorldModel
 from tests.conftest import TINY_SPLIT, TINY_SPLIT_ARGS
 from tests.tawm_models.wm_helpers import TINY, one_thread  # noqa: F401
 
@@ -68,6 +69,18 @@ def test_cli_end_to_end(tiny_store, tmp_path):
     assert model.time_aware and info["model"]["arch"]["latent_dim"] == 16
     z = model.encode(torch.zeros(2, 39))
     assert model.dynamics(z, torch.zeros(2, 4), torch.full((2,), 0.01)).shape == (2, 16)
+    # A checkpoint written before reward_input, tau and latent_norm existed loads as the model it
+    # was (R(z, a), log10 τ, renorm), not as today's defaults with the wrong weights.
+    old = load_checkpoint(out / "checkpoints" / "update_00000006.pt")
+    arch = old["model"]["arch"]
+    for key in ("reward_input", "tau", "latent_norm"):
+        arch.pop(key)
+    legacy = ModelConfig(**{**arch, "reward_input": "latent-action", "tau": "log10",
+                            "latent_norm": "renorm"})
+    old["learner"]["model"] = WorldModel(legacy, 39, 4, True).state_dict()
+    torch.save(old, tmp_path / "old.pt")
+    model, _ = load_world_model(tmp_path / "old.pt", device="cpu")
+    assert (model.cfg.reward_input, model.cfg.tau, model.cfg.latent_norm) == ("latent-action", "log10", "renorm")
 
 
 def test_bad_input_is_one_line_and_writes_nothing(tiny_store, tmp_path):

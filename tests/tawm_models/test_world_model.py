@@ -15,7 +15,8 @@ from tests.tawm_models.wm_helpers import TINY, one_thread  # noqa: F401
 pytestmark = pytest.mark.usefixtures("one_thread")
 
 
-OPTIONS = list(itertools.product(("euler", "rk4", "rk4-paper"), ("log10", "ln"), ("log", "raw"), ("renorm", "authors")))
+OPTIONS = list(itertools.product(("euler", "rk4", "rk4-paper"), ("log10", "ln", "linear"), ("log", "raw"),
+                                 ("renorm", "authors", "exp")))
 
 
 def _model(time_aware=True, **kw) -> WorldModel:
@@ -31,11 +32,13 @@ def _simplex(model, *lead):
     return model.encode(torch.randn(*lead, 39))
 
 
-@pytest.mark.parametrize("integrator,latent_norm", list(itertools.product(("euler", "rk4", "rk4-paper"), ("renorm", "authors"))))
-def test_zero_dt_leaves_latent_unchanged_exactly(integrator, latent_norm):
-    model = _model(integrator=integrator, tau="log10", latent_norm=latent_norm)
+@pytest.mark.parametrize("integrator,latent_norm,tau", list(itertools.product(
+    ("euler", "rk4", "rk4-paper"), ("renorm", "authors", "exp"), ("log10", "linear"))))
+def test_zero_dt_leaves_latent_unchanged_exactly(integrator, latent_norm, tau):
+    model = _model(integrator=integrator, tau=tau, latent_norm=latent_norm)
     with torch.no_grad():
-        for z in (_simplex(model, 64), torch.randn(64, 16) * 5):  # on and off the simplex
+        # on and off the simplex (the exp step is defined on the simplex only)
+        for z in (_simplex(model, 64), *([] if latent_norm == "exp" else [torch.randn(64, 16) * 5])):
             a = torch.rand(64, 4) * 2 - 1
             assert torch.equal(model.dynamics(z, a, torch.zeros(64)), z)
 
@@ -66,11 +69,46 @@ def test_latent_norm_variants():
     dt = torch.full((32,), 0.02)
     tau = 5 + torch.log10(dt[0])
     for norm, group_sum in (("renorm", 1.0), ("authors", 1.0 + tau.item())):
-        model = _model(latent_norm=norm)
+        model = _model(latent_norm=norm, tau="log10")
         z = _simplex(model, 32)
         z2 = model.dynamics(z, torch.zeros(32, 4), dt)
         sums = z2.unflatten(-1, (2, 8)).sum(-1)
         assert torch.allclose(sums, torch.full_like(sums, group_sum), atol=1e-5), norm
+
+
+def test_exp_step_stays_on_the_simplex_and_moves_in_proportion_to_linear_tau():
+    model = _model(latent_norm="exp", tau="linear")
+    z = _simplex(model, 32)
+    a = torch.rand(32, 4) * 2 - 1
+    with torch.no_grad():
+        for dt_ms in (1.0, 10.0, 50.0):
+            z2 = model.dynamics(z, a, torch.full((32,), dt_ms / 1000))
+            sums = z2.unflatten(-1, (2, 8)).sum(-1)
+            assert torch.allclose(sums, torch.ones_like(sums), atol=1e-5) and (z2 > 0).all()
+        # log z' - log z = τ·d up to each group's constant: at 1 ms a fiftieth of the 50 ms move
+        d = model._dynamics(torch.cat([z, a, model._dt_input(torch.full((32, 1), 0.05))], -1))
+        z50 = model.dynamics(z, a, torch.full((32,), 0.05))
+        rate = (z50.log() - z.log()).unflatten(-1, (2, 8))
+        rate = rate - rate.mean(-1, keepdim=True)
+        want = d.unflatten(-1, (2, 8)) - d.unflatten(-1, (2, 8)).mean(-1, keepdim=True)
+        assert torch.allclose(rate, want, atol=1e-4)
+        # a small τ moves z little whatever d says: |z' - z| shrinks with Δt
+        gaps = [(model.dynamics(z, a, torch.full((32,), t)) - z).abs().max() for t in (0.05, 0.005, 0.0005)]
+        assert gaps[0] > gaps[1] > gaps[2] and gaps[2] < 0.05 * gaps[0]
+
+
+def test_exp_step_starts_as_a_latent_hold():
+    # At TD-MPC2's init d's output is small: the exp step barely moves z at 1 ms, while the
+    # renorm step moves it 2/3 of the way to SimNorm(d), a near-uniform point.
+    moves = {}
+    for norm, tau in (("exp", "linear"), ("renorm", "log10")):
+        torch.manual_seed(0)
+        cfg = ModelConfig(**{**TINY.__dict__, "latent_norm": norm, "tau": tau})
+        model = WorldModel(cfg, obs_dim=39, action_dim=4, time_aware=True)
+        z = model.encode(torch.randn(64, 39))
+        with torch.no_grad():
+            moves[norm] = (model.dynamics(z, torch.rand(64, 4) * 2 - 1, torch.full((64,), 0.001)) - z).abs().mean()
+    assert moves["exp"] < 0.01 * moves["renorm"], moves
 
 
 def test_ln_tau_freezes_dynamics_below_6_7ms():
@@ -126,8 +164,12 @@ def test_polyak_target_update():
 
 @pytest.mark.parametrize("preset,params", [(1, 1_213_879), (5, 4_955_238)])
 def test_presets_have_td_mpc2_sizes(preset, params):
-    # Fixed-Δt counts equal TD-MPC2's for 39-D observations and 4-D actions (preset 1: 1.21 M).
-    assert WorldModel(ModelConfig(preset=preset), 39, 4, False, 0.0125).total_params == params
+    # Fixed-Δt counts equal TD-MPC2's for 39-D observations and 4-D actions (preset 1: 1.21 M),
+    # with its R(z, a); a next-latent reward head lacks the action's 4 × mlp_dim input weights.
+    tdmpc2 = WorldModel(ModelConfig(preset=preset, reward_input="latent-action"), 39, 4, False, 0.0125)
+    assert tdmpc2.total_params == params
+    mlp_dim = ModelConfig(preset=preset).resolved().mlp_dim
+    assert WorldModel(ModelConfig(preset=preset), 39, 4, False, 0.0125).total_params == params - 4 * mlp_dim
 
 
 def test_preset_19_widths():
