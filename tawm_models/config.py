@@ -105,12 +105,14 @@ class LearnerConfig:
     value_coef: float = 0.1
     """Weight of the TD value cross-entropy."""
     discount: float = 0.95
-    """Per-step discount of the TD target (TD-MPC2's heuristic for Meta-World's 100-step
-    episodes; fixed per step, as the authors' code, whatever the Δt)."""
-    discount_per: Literal["step", "second"] = "step"
-    """step: --learner.discount per step whatever its Δt (default, TD-MPC2 and the authors);
-    second (beyond the paper): discount^(Δt/Δt_ref) per step, one discount per second at every
-    Δt, so Q's horizon in seconds does not change 50× across the training mixture."""
+    """Discount of the TD target per Δt_ref (--learner.discount-per second) or per step
+    (TD-MPC2's heuristic for Meta-World's 100-step episodes of 25 ms)."""
+    discount_per: Literal["second", "step"] = "second"
+    """second (default, beyond the paper): discount^(Δt/Δt_ref) per step, one discount per second
+    at every Δt, so Q's horizon in seconds (0.5 s at 0.95 and 25 ms) does not shrink 50× across
+    the training mixture: per step, a 10 ms Q sees 0.2 s ahead and its policy prior succeeded in
+    half as many lever-pull episodes (issue 13). step: --learner.discount per step whatever its
+    Δt (TD-MPC2 and the authors; set by --config tdmpc2, authors, paper)."""
     reward: Literal["end", "integrated"] = "end"
     """Reward a transition is trained on. end (default): the reward at the window's end
     (docs/design.md §3), as the authors' code, whose reward is Meta-World's instantaneous one
@@ -119,7 +121,8 @@ class LearnerConfig:
     rewards × h / Δt_ref), so a 1 ms step earns 1/50 of a 50 ms one."""
     dt_ref: Seconds = 0.025
     """Δt_ref of discount-per second and reward integrated (default 25 ms, the fixed baseline's
-    step: there both equal their per-step forms, the reward up to its mean over the window)."""
+    step: there both equal their per-step forms, the reward up to its mean over the window, so
+    the fixed-Δt baseline trains the same either way)."""
     entropy_coef: float = 1e-4
     """Entropy bonus of the policy prior's loss."""
     entropy: Literal["scaled", "authors", "plain"] = "scaled"

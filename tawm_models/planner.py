@@ -51,6 +51,10 @@ class MPPIConfig:
     """Inverse temperature of the elite weights exp(temperature · (value − max value))."""
     warm_start: bool = True
     """Start each plan's mean from the previous plan, shifted by the time elapsed."""
+    prior_mean_traj: bool = False
+    """Offline (beyond TD-MPC2): the first policy trajectory follows the prior's mean action
+    instead of a sample, so the prior's own plan is always a candidate (needs num_pi_trajs >= 1;
+    with a large prior_coef MPPI then acts as the prior does)."""
     prior_coef: float = 0.0
     """Offline (beyond TD-MPC2): behaviour-regularised scoring. Each rollout step's return is
     reduced by prior_coef × the mean squared distance between its action and the policy prior's
@@ -65,6 +69,8 @@ class MPPIConfig:
                             f"num_pi_trajs ({self.num_pi_trajs}) < num_samples")
         if not 0 < self.min_std <= self.max_std:
             raise UserError(f"MPPI needs 0 < min_std <= max_std (got {self.min_std}, {self.max_std})")
+        if self.prior_mean_traj and self.num_pi_trajs < 1:
+            raise UserError("--mppi.prior-mean-traj needs --mppi.num-pi-trajs >= 1")
         if self.prior_coef < 0:
             raise UserError(f"MPPI needs prior_coef >= 0 (got {self.prior_coef})")
 
@@ -180,7 +186,9 @@ class MPPI:
         zp = z.unsqueeze(1).expand(z.shape[0], cfg.num_pi_trajs, z.shape[-1])
         out = []
         for t in range(cfg.horizon):
-            a, _ = model.policy(zp, dt, self.generator)
+            a, mean = model.policy(zp, dt, self.generator)
+            if cfg.prior_mean_traj:
+                a = torch.cat([mean[:, :1], a[:, 1:]], dim=1)
             out.append(a)
             if t < cfg.horizon - 1:
                 zp = model.dynamics(zp, a, dt)

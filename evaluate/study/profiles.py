@@ -84,8 +84,9 @@ class Profile:
     """The baseline at the default rate (docs/design.md §1: the paper's baseline acts every 25 ms)."""
     reference_dt_ms: float = 25.0
     rk4: str = "tawm-rk4-paper"
-    time_consistency: tuple[str, ...] = ("tawm-euler-discount-per-second", "tawm-euler-integrated-reward")
-    """Variants compared with the primary's per-step discount and end-of-window reward."""
+    time_consistency: tuple[str, ...] = ("tawm-euler-discount-per-step", "tawm-euler-integrated-reward")
+    """Variants compared with the primary (the default: discount per second, end-of-window reward):
+    the authors' per-step discount, and the reward integrated over the held window."""
     long_hold_args: tuple[str, ...] = ()
     """Collect arguments (besides --task, --out) of the long-hold store, recorded only when a
     variant trains on it (tawm_models.presets.check_store names this recipe)."""
@@ -111,8 +112,9 @@ def _variants(mts3: tuple[str, ...], mts3_grid: tuple[str, ...], long_grid: tupl
         Variant("mts3", ("--model", "mts3", "--dt.fixed", "2.5ms", *mts3), "mts3", 2.5, value_from="fixed-25ms",
                 pe_grid=mts3_grid),
         # Issue 11's time-consistency options (tawm_models.config.LearnerConfig).
-        Variant("tawm-euler-discount-per-second", ("--model", "tawm", "--learner.discount-per", "second"),
-                "time-aware", requires="issue 11: discount per second"),
+        # The default discounts per second (issue 13); the authors' per-step discount is the variant.
+        Variant("tawm-euler-discount-per-step", ("--model", "tawm", "--learner.discount-per", "step"),
+                "time-aware", requires="issue 11: discount per step"),
         Variant("tawm-euler-integrated-reward", ("--model", "tawm", "--learner.reward", "integrated"),
                 "time-aware", requires="issue 11: reward integrated over the held window"),
     )

@@ -114,7 +114,7 @@ def _paper_section(profile: Profile, paper: pd.DataFrame, missing: list[str]) ->
 
 
 def _time_consistency(profile: Profile, ours: pd.DataFrame, err: pd.DataFrame, missing: list[str]) -> list[str]:
-    lines = ["## Time-consistency options against the per-step choice", ""]
+    lines = ["## Time-consistency options (the primary discounts per second and trains on the window's end reward)", ""]
     for variant in profile.time_consistency:
         sub_s = ours[ours.variant.isin([variant, profile.primary])] if len(ours) else ours
         sub_e = err[err.variant.isin([variant, profile.primary])] if len(err) else err

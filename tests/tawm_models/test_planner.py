@@ -116,3 +116,20 @@ def test_prior_coef_trades_return_for_closeness_to_the_prior():
         assert abs(action[0, 0] - want) < 0.06 and abs(action[0, 1]) < 0.06, (c, action)
     with pytest.raises(UserError, match="prior_coef"):
         MPPIConfig(prior_coef=-1.0).check()
+
+
+def test_prior_mean_traj_makes_the_prior_mean_a_candidate():
+    # A prior whose samples are noisy but whose mean is 0: with a dominant prior_coef the plan is
+    # exactly the mean trajectory when it is a candidate, and never exactly 0 when it is not.
+    class NoisyPrior(PointMass):
+        def policy(self, z, dt, generator):
+            return torch.rand(*z.shape[:-1], 2, generator=generator) * 2 - 1, torch.zeros(*z.shape[:-1], 2)
+
+    for with_mean in (True, False):
+        planner = MPPI(NoisyPrior(torch.tensor([[0.6, 0.0]])), MPPIConfig(
+            horizon=1, prior_coef=1e4, prior_mean_traj=with_mean, num_pi_trajs=4, num_samples=16, num_elites=1,
+            iterations=1), n_envs=1, seed=0)
+        action = planner.plan(torch.zeros(1, 2), 0.025)
+        assert torch.equal(action, torch.zeros(1, 2)) == with_mean, action
+    with pytest.raises(UserError, match="num-pi-trajs"):
+        MPPIConfig(prior_mean_traj=True, num_pi_trajs=0).check()

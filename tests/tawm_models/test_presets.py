@@ -46,7 +46,7 @@ def test_authors_and_paper_differ_only_in_the_integrator_and_tdmpc2_is_the_25ms_
      "--config paper sets --arch.integrator rk4-paper, which --arch.integrator rk4 contradicts: drop that option, "
      "or use --config default"),
     (TrainConfig(config="tdmpc2", dt=DtConfig(fixed=0.0125)), "--config tdmpc2 sets --dt.fixed 25ms, which --dt.fixed 12.5ms"),
-    (TrainConfig(config="authors", learner=LearnerConfig(discount_per="second")), "--learner.discount-per step"),
+    (TrainConfig(config="authors", learner=LearnerConfig(reward="integrated")), "--learner.reward end"),
     (TrainConfig(config="authors", model="mts3"), "--config authors sets --model tawm, which --model mts3"),
 ])
 def test_a_contradicting_option_is_refused_in_one_line(cfg, message):

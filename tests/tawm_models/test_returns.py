@@ -41,7 +41,7 @@ def test_per_second_discount_is_gamma_to_the_dt_over_dt_ref(time_aware):
     learner._unpack(_batch(B=4, dt=dt))
     want = 0.9 ** (dt.double() / 0.025)
     torch.testing.assert_close(learner._gamma.squeeze(-1).double(), want, rtol=1e-6, atol=0)
-    step = _learner(time_aware, discount=0.9)
+    step = _learner(time_aware, discount=0.9, discount_per="step")
     step._unpack(_batch(B=4, dt=dt))
     assert step._gamma == 0.9
 
@@ -49,7 +49,7 @@ def test_per_second_discount_is_gamma_to_the_dt_over_dt_ref(time_aware):
 def test_the_td_target_uses_the_discount_per_second_and_equals_per_step_at_dt_ref():
     at_ref = _batch(B=8, dt=torch.full((8,), 0.025))
     mixed = _batch(B=4, dt=DTS)
-    step, second = _learner(), _learner(discount_per="second")
+    step, second = _learner(discount_per="step"), _learner(discount_per="second")
     assert _losses(step, at_ref)["value"] == _losses(second, at_ref)["value"]
     assert _losses(step, mixed)["value"] != _losses(second, mixed)["value"]
 
