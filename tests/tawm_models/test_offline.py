@@ -42,7 +42,7 @@ def test_behaviour_cloning_pulls_the_prior_to_the_dataset_actions(time_aware):
 
 def test_dataset_target_uses_the_next_dataset_action_and_the_policy_target_does_not():
     batch = _batch(seed=4, H=3)
-    learner = _learner(True, seed=2, value_target="dataset", polyak=1.0)
+    learner = _learner(True, seed=2, value_target="dataset", polyak=1.0, discount_per="step")  # γ = 0.95 below
     for _ in range(3):  # Q's output layer starts at zero: train it (the target copies it, polyak 1)
         learner.update(batch)
     obs, action, reward, dt = learner._unpack(batch)

@@ -156,9 +156,13 @@ def test_curriculum_raises_the_upper_end_at_its_milestones(tiny_store, tmp_path)
 # reward CE x0.41-0.53, reward R² 0.58-0.65 (untrained about -1.1). Controls: lr = 0 leaves every
 # loss unchanged; with rewards shuffled across the batch reward CE still falls (to x0.45, the
 # marginal) but R² stays at -0.08 to -0.02, so the R² threshold is one only real learning passes.
-# The thresholds were measured on an 80/10/10 split of small_store (its held-out episodes).
+# The thresholds were measured on an 80/10/10 split of small_store (its held-out episodes), with the
+# paper's step (log10 τ, renorm), whose untrained dynamics are far from the targets. The default exp
+# step starts as a latent hold, already near them at small Δt (initial consistency 5.6e-5 against
+# 3.5e-5 after training): for it the test asks that training still cuts the consistency.
+WIDTHS = dict(enc_dim=128, mlp_dim=128, latent_dim=64)
 LEARN = dict(updates=300, batch_size=64, log_every=100, checkpoint_every=300, split_fractions=(0.8, 0.1, 0.1),
-             arch=ModelConfig(enc_dim=128, mlp_dim=128, latent_dim=64))
+             arch=ModelConfig(**WIDTHS, tau="log10", latent_norm="renorm"))
 
 
 def _learn(store: Path, out: Path, **kw) -> tuple[dict, dict]:
@@ -174,6 +178,13 @@ def _learned(first: dict, last: dict) -> bool:
 def test_training_cuts_held_out_consistency_and_reward_losses(small_store, tmp_path):
     first, last = _learn(small_store, tmp_path / "learn")
     assert _learned(first, last), (first, last)
+
+
+def test_the_default_step_starts_near_the_targets_and_training_still_cuts_its_losses(small_store, tmp_path):
+    first, last = _learn(small_store, tmp_path / "default", arch=ModelConfig(**WIDTHS))
+    paper, _ = _learn(small_store, tmp_path / "paper", updates=1, checkpoint_every=1)
+    assert first["consistency"] < 0.05 * paper["consistency"]  # a latent hold at init
+    assert last["consistency"] < 0.8 * first["consistency"] and last["reward_r2"] >= 0.4, (first, last)
 
 
 def test_learning_thresholds_fail_without_learning(small_store, tmp_path, monkeypatch):

@@ -27,7 +27,7 @@ class CountingModel:
         self.calls += 1
         return z
 
-    def predict_reward(self, z, a, dt):
+    def predict_reward(self, z, a, dt, next_z=None):
         return torch.zeros(len(z))
 
 
