@@ -110,9 +110,10 @@ class LearnerConfig:
     discount_per: Literal["second", "step"] = "second"
     """second (default, beyond the paper): discount^(Δt/Δt_ref) per step, one discount per second
     at every Δt, so Q's horizon in seconds (0.5 s at 0.95 and 25 ms) does not shrink 50× across
-    the training mixture: per step, a 10 ms Q sees 0.2 s ahead, and on lever-pull the policy prior
-    succeeded in 0.50 of episodes at 10-30 ms against 0.81 per second (issue 13). step: --learner.discount per step whatever its
-    Δt (TD-MPC2 and the authors; set by --config tdmpc2, authors, paper)."""
+    the training mixture: per step, a 10 ms Q sees 0.2 s ahead, and on lever-pull the policy
+    prior succeeded in 0.50 of episodes at 10-30 ms against 0.81 per second (issue 13). step:
+    --learner.discount per step whatever its Δt (TD-MPC2 and the authors; set by --config
+    tdmpc2, authors, paper)."""
     reward: Literal["end", "integrated"] = "end"
     """Reward a transition is trained on. end (default): the reward at the window's end
     (docs/design.md §3), as the authors' code, whose reward is Meta-World's instantaneous one

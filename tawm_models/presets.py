@@ -38,8 +38,7 @@ _AUTHORS: dict[str, Any] = {
 CONFIGS: dict[str, dict[str, Any]] = {
     "default": {},
     "tdmpc2": {"model": "fixed", "dt.fixed": 0.025, **_FIVE_M, "arch.reward_input": "latent-action",
-               "learner.entropy": "scaled",
-               "learner.discount_per": "step", "learner.reward": "end"},
+               "learner.entropy": "scaled", "learner.discount_per": "step", "learner.reward": "end"},
     "authors": _AUTHORS,
     "paper": {**_AUTHORS, "arch.integrator": "rk4-paper"},
 }

@@ -83,8 +83,9 @@ DT_INPUT: dict[str, Callable[[torch.Tensor], torch.Tensor]] = {"log": dt_input_l
 # --------------------------------------------------------------------------------------------
 # Integrators. ``d(z, dt)`` is the network (action bound by the caller) evaluated on a batch;
 # ``d_pair`` evaluates it at two Δt inputs on the same z in one call (for the paper's RK4).
-# ``step(z, k, s)`` moves z along slope k by s: z + s·k, or its renormalised form (see
-# ``world_model.LATENT_NORMS``). ``tau`` is τ(Δt) broadcast to z, ``tau_half`` τ(Δt/2).
+# ``step(z, k, s)`` moves z along slope k by s: z + s·k, its renormalised form, or the
+# multiplicative exp step (``world_model.LATENT_NORMS``, the SimNorm group size bound).
+# ``tau`` is τ(Δt) broadcast to z, ``tau_half`` τ(Δt/2).
 
 Step = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
 

@@ -29,15 +29,18 @@ from tawm_models.layers import LOG_2PI, EnsembleMLP, TwoHot, init_weights, mlp, 
 from tawm_models.time import DT_INPUT, INTEGRATORS, TAU
 
 
-def _step_authors(z: torch.Tensor, k: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
+def _step_authors(z: torch.Tensor, k: torch.Tensor, s: torch.Tensor, group: int) -> torch.Tensor:
     """z + s·k: the authors' update; with SimNorm'd k each group of the result sums to 1 + s."""
     return torch.addcmul(z, k, s)
 
 
-def _step_renorm(z: torch.Tensor, k: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
+def _step_renorm(z: torch.Tensor, k: torch.Tensor, s: torch.Tensor, group: int) -> torch.Tensor:
     """(z + s·k)/(1 + s): z and k are simplex points, so this renormalises each group to sum 1
     (a convex combination; exact z at s = 0)."""
     return torch.addcmul(z, k, s) / (1.0 + s)
+
+
+_LOG_FLOOR = 1e-30
 
 
 def _step_exp(z: torch.Tensor, k: torch.Tensor, s: torch.Tensor, group: int) -> torch.Tensor:
@@ -48,9 +51,9 @@ def _step_exp(z: torch.Tensor, k: torch.Tensor, s: torch.Tensor, group: int) -> 
     return torch.where(s == 0, z, moved)  # softmax(log z) is z only up to rounding
 
 
-_LOG_FLOOR = 1e-30
 LATENT_NORMS = {"authors": _step_authors, "renorm": _step_renorm, "exp": _step_exp}
-"""How an integrated step moves z along slope k by s (ModelConfig.latent_norm)."""
+"""How an integrated step moves z along slope k by s (ModelConfig.latent_norm), each taking the
+SimNorm group size (only exp's grouped softmax needs it: the others keep each group's sum)."""
 
 
 class WorldModel(nn.Module):
@@ -86,9 +89,8 @@ class WorldModel(nn.Module):
         if cfg.dt_unit == "paper":  # the authors' time variable: MuJoCo's timestep, a tenth of the period
             tau, feat = self._tau, self._dt_input
             self._tau, self._dt_input = (lambda t: tau(0.1 * t)), (lambda t: feat(0.1 * t))
-        self._integrate, self._step = INTEGRATORS[cfg.integrator], LATENT_NORMS[cfg.latent_norm]
-        if cfg.latent_norm == "exp":
-            self._step = functools.partial(_step_exp, group=cfg.simnorm_dim)
+        self._integrate = INTEGRATORS[cfg.integrator]
+        self._step = functools.partial(LATENT_NORMS[cfg.latent_norm], group=cfg.simnorm_dim)
 
     # -- bookkeeping ------------------------------------------------------------------------
     @property
