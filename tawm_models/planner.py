@@ -60,6 +60,11 @@ class MPPIConfig:
     reduced by prior_coef × the mean squared distance between its action and the policy prior's
     mean at that latent (reward units per step): the plan-time twin of the learner's TD3+BC term,
     so MPPI does not buy model and value errors at actions the data never holds. 0: TD-MPC2."""
+    value_penalty: float = 0.0
+    """Offline (beyond TD-MPC2): uncertainty-penalised terminal value, mean − value_penalty × std
+    over every Q head (the ensemble disagreement FOWM plans with offline; Feng et al., 2023, Eq. 4),
+    so plans that end where the heads disagree, off the data, score lower. Needs a model with
+    ``value_heads``. 0: TD-MPC2's mean of two heads."""
 
     def check(self) -> None:
         if min(self.iterations, self.num_samples, self.num_elites, self.horizon) < 1 or self.num_pi_trajs < 0:
@@ -73,6 +78,8 @@ class MPPIConfig:
             raise UserError("--mppi.prior-mean-traj needs --mppi.num-pi-trajs >= 1")
         if self.prior_coef < 0:
             raise UserError(f"MPPI needs prior_coef >= 0 (got {self.prior_coef})")
+        if self.value_penalty < 0:
+            raise UserError(f"MPPI needs value_penalty >= 0 (got {self.value_penalty})")
 
 
 class PlanningModel(Protocol):
@@ -98,6 +105,8 @@ class PlanningModel(Protocol):
 
     def policy(self, z: torch.Tensor, dt: float, generator: torch.Generator | None) -> tuple[torch.Tensor, torch.Tensor]:
         """(a sample of the policy prior, its mean action), both in [-1, 1]."""
+
+    # Optional: value_heads(z, a, dt) -> (num_q, ..., 1), every Q head's value (for value_penalty).
 
 
 def warm_start_mean(prev: torch.Tensor, shift: float) -> torch.Tensor:
@@ -125,6 +134,9 @@ class MPPI:
         if plan_dt is not None and (plan_dt <= 0 or not model.time_aware):
             raise UserError("a planning step other than the control period needs a time-aware model and a "
                             "positive plan_dt: a fixed-Δt model has one step length")
+        if cfg.value_penalty and not hasattr(model, "value_heads"):
+            raise UserError(f"--mppi.value-penalty needs a model with every Q head's value; "
+                            f"{type(model).__name__} has none: leave it at 0")
         self.model, self.cfg, self.n_envs, self.fixed_plan_dt = model, cfg, n_envs, plan_dt
         self.device = torch.device(device)
         self.generator = torch.Generator(device=self.device).manual_seed(seed)
@@ -233,8 +245,14 @@ class MPPI:
             z = z_next
             G = r if G is None else G.add_(r, alpha=discounts[t])
         a, _ = model.policy(z, dt, self.generator)
-        G.add_(model.value(z, a, dt), alpha=discounts[actions.shape[0]])
+        G.add_(self._terminal_value(z, a, dt), alpha=discounts[actions.shape[0]])
         return G.squeeze(-1)
+
+    def _terminal_value(self, z: torch.Tensor, a: torch.Tensor, dt: float) -> torch.Tensor:
+        if not self.cfg.value_penalty:
+            return self.model.value(z, a, dt)
+        heads = self.model.value_heads(z, a, dt)
+        return heads.mean(0) - self.cfg.value_penalty * heads.std(0, correction=0)
 
 
 def act_with_policy(model: PlanningModel, obs: torch.Tensor, control_dt: float) -> torch.Tensor:

@@ -100,6 +100,10 @@ class WorldModelPlanning:
     def value(self, z: torch.Tensor, a: torch.Tensor, dt: float) -> torch.Tensor:
         return self.model.Q(z, a, self._dt(dt), "avg")
 
+    def value_heads(self, z: torch.Tensor, a: torch.Tensor, dt: float) -> torch.Tensor:
+        """Every Q head's value, (num_q, ..., 1)."""
+        return self.model.two_hot.decode(self.model.Q(z, a, self._dt(dt), "all"))
+
     def policy(self, z: torch.Tensor, dt: float, generator: torch.Generator | None) -> tuple[torch.Tensor, torch.Tensor]:
         action, info = self.model.pi(z, self._dt(dt), generator=generator)
         return action, info["mu"]

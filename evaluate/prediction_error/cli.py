@@ -55,6 +55,10 @@ class PredictionErrorConfig:
     summary's headline tables use them. Dropped at a Δt whose test episodes lack sequences that long."""
     episodes: int = 0
     """Use at most this many test episodes (0: all of them)."""
+    scored_split: Literal["test", "val"] = "test"
+    """Whose episodes are predicted: test (what results report), or val, the checkpoints' (or the
+    split's) validation episodes, to choose settings such as the integrator or the budget without
+    looking at the test episodes. The readout is fitted on the training split either way."""
     samples: int = 256
     """Sequences sampled per Δt (seeded)."""
     split: tuple[float, float, float] = (0.8, 0.1, 0.1)
@@ -240,23 +244,27 @@ def evaluate(cfg: PredictionErrorConfig) -> pd.DataFrame:
     df = pd.concat([df, skill_rows(df)], ignore_index=True)
     df.attrs["other_store"] = {m.name: m.store_note for m in models if m.store_note}
     df.attrs["dataset_fingerprint"] = ds.fingerprint
+    df.attrs["scored_split"] = cfg.scored_split
     df.attrs["unscored_train_dt"] = unscored
     return df
 
 
 def _episodes(ds: Dataset, cfg: PredictionErrorConfig, models: list) -> tuple[np.ndarray, np.ndarray]:
-    """Train and test episodes: a checkpoint's own split when it has one (all must agree)."""
-    splits = {tuple(m.test_episodes) for m in models if getattr(m, "test_episodes", None) is not None}
+    """Training and scored episodes (``scored_split``): a checkpoint's own split when it has one
+    (all must agree)."""
+    splits = {(tuple(m.test_episodes), tuple(m.val_episodes)) for m in models
+              if getattr(m, "test_episodes", None) is not None}
     if len(splits) > 1:
         raise UserError("the checkpoints were trained on different splits of this store; evaluate them separately")
     split = ds.split(cfg.split, cfg.split_seed)
-    test = np.array(sorted(splits.pop())) if splits else split.test
-    train = np.setdiff1d(np.arange(ds.n_episodes), np.concatenate([test, split.val]))
+    test, val = (np.array(sorted(e)) for e in splits.pop()) if splits else (split.test, split.val)
+    train = np.setdiff1d(np.arange(ds.n_episodes), np.concatenate([test, val]))
+    scored = test if cfg.scored_split == "test" else val
     if cfg.episodes:
-        test = test[: cfg.episodes]
-    if len(test) == 0:
-        raise UserError(f"{cfg.store} has no test episodes: record more episodes")
-    return train, test
+        scored = scored[: cfg.episodes]
+    if len(scored) == 0:
+        raise UserError(f"{cfg.store} has no {cfg.scored_split} episodes: record more episodes")
+    return train, scored
 
 
 def write_outputs(df: pd.DataFrame, cfg: PredictionErrorConfig) -> dict[str, Path]:

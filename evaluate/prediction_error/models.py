@@ -51,6 +51,7 @@ class LatentModelPredictor:
         self.name = path.parent.parent.name if path.suffix == ".pt" else path.name
         self.kind = model.kind
         self.test_episodes = ckpt["dataset"]["split"]["test"]
+        self.val_episodes = ckpt["dataset"]["split"].get("val", [])
         self.train_dt = model.train_dt
         self.mode, self.readout = "", None
 

@@ -45,6 +45,7 @@ class Mts3Predictor:
         self.learner = Mts3Learner.from_state_dict(ckpt["learner"], device)
         self.name = path.parent.parent.name if path.suffix == ".pt" else path.name
         self.test_episodes = ckpt["dataset"]["split"]["test"]
+        self.val_episodes = ckpt["dataset"]["split"].get("val", [])
         self.train_dt = float(self.learner.train_dt)
         self.context = 2 * self.learner.cfg.window
         self.mode, self.batch, self._h = "", batch, None

@@ -74,10 +74,12 @@ def _steps_line(df: pd.DataFrame, t_ms: float) -> str:
 def _header(df: pd.DataFrame, train: set[float]) -> list[str]:
     eps = df[df.metric == "frame_rmse"].groupby("dt_ms").episodes.max()
     n = int(eps.max()) if len(eps) else 0
-    ci = (f"Confidence intervals: **refused** — {n} test episode(s), fewer than {MIN_CI_EPISODES} (a bootstrap "
+    scored = df.attrs.get("scored_split", "test")
+    ci = (f"Confidence intervals: **refused** — {n} {scored} episode(s), fewer than {MIN_CI_EPISODES} (a bootstrap "
           "over so few clusters means nothing); see the table's `episodes` column." if n < MIN_CI_EPISODES else
-          f"Intervals in the table: 95 % bootstrap over {n} test episodes.")
-    return [f"# Prediction error on {', '.join(df.task.unique())} (test episodes)", "",
+          f"Intervals in the table: 95 % bootstrap over {n} {scored} episodes.")
+    title = "test episodes" if scored == "test" else f"{scored} episodes: for choosing settings, not a result"
+    return [f"# Prediction error on {', '.join(df.task.unique())} ({title})", "",
             "Overall frame RMSE in units of each dimension's training-split std; columns are Δt in ms "
             f"(* = a model's training Δt: {', '.join(f'{t:g} ms' for t in sorted(train)) or 'none'}). "
             f"{WORSE} = worse than `hold` at that Δt and horizon. Skill = 1 − err/err_ref (1 perfect, "

@@ -64,6 +64,9 @@ class LatentHeads:
     def value(self, z: torch.Tensor, a: torch.Tensor, dt: float) -> torch.Tensor:
         return self.latent.value(self.latent.encode(self.predicted_obs(z)), a, dt)
 
+    def value_heads(self, z: torch.Tensor, a: torch.Tensor, dt: float) -> torch.Tensor:
+        return self.latent.value_heads(self.latent.encode(self.predicted_obs(z)), a, dt)
+
     def policy(self, z: torch.Tensor, dt: float, generator: torch.Generator | None) -> tuple[torch.Tensor, torch.Tensor]:
         return self.latent.policy(self.latent.encode(self.predicted_obs(z)), dt, generator)
 

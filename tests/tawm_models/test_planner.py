@@ -133,3 +133,49 @@ def test_prior_mean_traj_makes_the_prior_mean_a_candidate():
         assert torch.equal(action, torch.zeros(1, 2)) == with_mean, action
     with pytest.raises(UserError, match="num-pi-trajs"):
         MPPIConfig(prior_mean_traj=True, num_pi_trajs=0).check()
+
+
+class DisagreeingHeads(PointMass):
+    """No reward; two Q heads at the terminal latent, 2·x and 0: mean x, std |x|."""
+
+    def reward(self, z, a, dt, next_z=None):
+        return torch.zeros(*z.shape[:-1], 1)
+
+    def value_heads(self, z, a, dt):
+        x = z[..., :1]
+        return torch.stack([2 * x, torch.zeros_like(x)])
+
+    def value(self, z, a, dt):
+        return self.value_heads(z, a, dt).mean(0)
+
+
+def test_value_penalty_avoids_where_the_q_heads_disagree():
+    # One 25 ms step reaches x = a_x. Mean value x alone: a_x = 1. With penalty 2 the terminal
+    # value is x - 2|x|, highest at x = 0.
+    for penalty, want in ((0.0, 1.0), (2.0, 0.0)):
+        planner = MPPI(DisagreeingHeads(torch.zeros(1, 2)), MPPIConfig(horizon=1, value_penalty=penalty), 1)
+        action = planner.plan(torch.zeros(1, 2), 0.025)
+        assert abs(action[0, 0] - want) < 0.08, (penalty, action)
+    with pytest.raises(UserError, match="value_penalty"):
+        MPPIConfig(value_penalty=-1.0).check()
+    with pytest.raises(UserError, match="value-penalty"):
+        MPPI(PointMass(torch.zeros(1, 2)), MPPIConfig(value_penalty=1.0), 1)
+
+
+def test_value_heads_of_a_world_model_average_to_its_value():
+    from dataclasses import replace
+
+    from tawm_models.planner_models import WorldModelPlanning
+    from tawm_models.world_model import WorldModel
+    from tests.tawm_models.wm_helpers import TINY
+
+    torch.manual_seed(0)
+    z_obs, a = torch.randn(5, 39), torch.rand(5, 4) * 2 - 1
+    for num_q in (2, 3):
+        pm = WorldModelPlanning(WorldModel(replace(TINY, num_q=num_q), 39, 4, time_aware=True).eval())
+        z = pm.encode(z_obs)
+        heads = pm.value_heads(z, a, 0.01)
+        assert heads.shape == (num_q, 5, 1)
+        assert heads.std(0).abs().sum() > 0  # independently initialised heads: the penalty has something to see
+        if num_q == 2:  # the planner's value is the mean of two heads
+            assert torch.allclose(heads.mean(0), pm.value(z, a, 0.01), atol=1e-6)

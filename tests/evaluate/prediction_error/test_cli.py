@@ -199,3 +199,20 @@ def test_summary_marks_a_predictor_worse_than_hold_and_scores_skill(ds):
     (truth,) = [ln for ln in headline.splitlines() if ln.startswith("| truth")]
     assert worse.count(WORSE) == 2 and WORSE not in truth
     assert "- worse, 50 ms ahead: Δt = 5, 12.5 ms" in text and "- truth" not in text
+
+
+def test_scored_split_val_predicts_the_validation_episodes_only(ds):
+    from evaluate.prediction_error.cli import _episodes
+
+    split = ds.split()
+    for scored, want in (("test", split.test), ("val", split.val)):
+        cfg = PredictionErrorConfig(scored_split=scored)
+        train, episodes = _episodes(ds, cfg, [])
+        assert sorted(episodes) == sorted(want)
+        # the readout and the linear reference fit on train: neither held-out split is in it
+        assert not set(train) & (set(split.val) | set(split.test))
+
+    class Checkpoint:  # a model carrying its own split (as a trained checkpoint does)
+        test_episodes, val_episodes = [0], [1, 2]
+
+    assert _episodes(ds, PredictionErrorConfig(scored_split="val"), [Checkpoint()])[1].tolist() == [1, 2]
