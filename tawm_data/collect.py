@@ -51,7 +51,8 @@ class CollectConfig:
     episode_length: Seconds = 6.25
     """Simulated duration of an episode (default: Meta-World's 500 steps x 12.5 ms)."""
     schedule: str = "mixed"
-    """Hold schedule: loguniform holds on [h, max-hold], one grid period per episode, or mixed."""
+    """Hold schedule: loguniform holds on [h, max-hold], one grid period per episode, mixed, or fixed
+    (every hold exactly --max-hold: a fixed-rate agent's own data)."""
     max_hold: Seconds = 0.05
     """Longest hold (control period) drawn by the schedule."""
     stop_on_success: bool = False

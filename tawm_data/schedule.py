@@ -6,6 +6,8 @@ decides which Δt have exact transitions *and* sequences:
 - ``loguniform``: holds drawn log-uniformly on [h, max_hold], rounded to multiples of h
   (exact transitions at every Δt up to max_hold; long aligned sequences are rare);
 - ``grid``: one period for the whole episode, drawn from the grid;
+- ``fixed``: every hold of every episode is max_hold, as a fixed-rate agent records its data
+  (the store a fixed-Δt baseline would have if it had collected the data itself);
 - ``mixed`` (the default): the episode is cut into blocks of 0.3–0.6 s; the blocks run through a
   loguniform block and then every grid period, in a seeded order, and repeat. Each episode thus
   holds sequences at every grid Δt as well as the log-uniform holds, so any split by episode has
@@ -18,7 +20,7 @@ import numpy as np
 
 from tawm_data.errors import UserError
 
-SCHEDULES = ("mixed", "loguniform", "grid")
+SCHEDULES = ("mixed", "loguniform", "grid", "fixed")
 GRID_MS = (0.5, 1.0, 2.5, 5.0, 10.0, 12.5, 20.0, 25.0, 30.0, 50.0)  # 25 ms: the fixed-Δt baseline (docs/design.md §1)
 BLOCK_S = (0.3, 0.6)  # 11 blocks (log-uniform + 10 periods) average 4.95 s: a whole cycle fits a 6.25 s episode
 
@@ -68,6 +70,11 @@ def draw_holds(kind: str, n_steps: int, physics_dt: float, max_hold: float, rng:
     if kind not in SCHEDULES:
         raise UserError(f"unknown schedule {kind!r}: use one of {', '.join(SCHEDULES)}")
     k_max = max(1, int(round(max_hold / physics_dt)))
+    if kind == "fixed":
+        if abs(k_max * physics_dt - max_hold) > 1e-9 * max(max_hold, 1e-3):
+            raise UserError(f"--schedule fixed holds every action for --max-hold, which must be a whole multiple of "
+                            f"h = {physics_dt * 1e3:g} ms (got {max_hold * 1e3:g} ms)")
+        return _fit(np.full(-(-n_steps // k_max), k_max, dtype=np.int64), n_steps), f"fixed:{k_max}"
     periods = grid_periods(physics_dt, max_hold)
     if kind == "grid":
         k = int(rng.choice(periods))

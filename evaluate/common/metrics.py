@@ -14,10 +14,17 @@ GROUPS = {
 """Meta-World's frame: hand xyz, gripper opening, then (pos, quat) of up to two objects."""
 
 
+STATIC_STD = 1e-4
+"""A frame dimension whose training std is below this (0.1 mm of position, ~0.01° of a unit
+quaternion's component) is static: it is left out of the errors. Normalising by such a std
+scores simulator jitter: sweep-into's puck never turns, its quaternion moves by ~1e-5, and in
+units of that std a readout's 1e-5 error counted as much as the whole hand's motion."""
+
+
 def frame_scale(frames: np.ndarray) -> np.ndarray:
-    """Per-dimension std on the training split; 0 marks a constant (e.g. zero-padded) dimension."""
+    """Per-dimension std on the training split; 0 marks a static (or zero-padded) dimension."""
     std = frames.astype(np.float64).std(axis=0)
-    return np.where(std > 1e-9, std, 0.0)
+    return np.where(std >= STATIC_STD, std, 0.0)
 
 
 def group_dims(scale: np.ndarray) -> dict[str, np.ndarray]:

@@ -111,9 +111,8 @@ class LatentModelPredictor:
         for step in range(horizon):
             a = torch.as_tensor(ds.action[rows[step]], device=dev)
             for _ in range(self.repeats(k)):
-                z_next = m.dynamics(z, a, dt)
-                r = m.predict_reward(z, a, dt, z_next)
-                z = z_next
+                z_prev, z = z, m.dynamics(z, a, dt)
+            r = m.predict_reward(z_prev, a, dt, z)  # the step's reward is its last application's
             truth = self.encode(ds.obs_at(rows[step + 1], kk))
             frames.append(self.frames(z))
             truth_frames.append(self.frames(truth))

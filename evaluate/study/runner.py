@@ -16,6 +16,7 @@ from evaluate.study.cells import STUDY_VERSION, Cell, parse, plan, run_cell
 from evaluate.study.config import StudyConfig
 from evaluate.study.profiles import Profile, get_profile
 from tawm_data.errors import UserError
+from tawm_data.executors import check_scheduler
 
 TERMINAL = ("done", "reused", "failed", "skipped", "unavailable")
 
@@ -32,23 +33,6 @@ def check_out(out: Path, profile: Profile) -> None:
                             "pass another --out or delete that folder")
     elif out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise UserError(f"{out} exists and is not a study results folder: pass another --out or delete it")
-
-
-def check_scheduler(address: str | None) -> None:
-    """Connect once, briefly, so an unreachable cluster is one line before anything is written."""
-    if not address:
-        return
-    try:
-        import dask
-        from distributed import Client
-    except ImportError:
-        raise UserError("--scheduler needs Dask: pip install 'tawm[dask]'") from None
-    try:
-        with dask.config.set({"distributed.comm.timeouts.connect": "5s"}), Client(address, timeout="5s"):
-            pass
-    except (OSError, TimeoutError, ValueError) as err:
-        raise UserError(f"cannot reach the Dask scheduler at {address} ({type(err).__name__}): start it "
-                        "(dask scheduler) and its workers, or drop --scheduler to run locally") from None
 
 
 def check_stores(cells: list[Cell], done: set[str], profile: Profile) -> None:
@@ -166,7 +150,8 @@ def run(cfg: StudyConfig, profile: Profile | None = None) -> dict:
         from tawm_models.device import resolve_device
 
         resolve_device(cfg.device)
-    check_scheduler(cfg.scheduler)
+    if cfg.scheduler:
+        check_scheduler(cfg.scheduler)
     check_stores(cells, {n for n, s in status.items() if s["status"] == "reused"}, profile)
 
     (out / "cells").mkdir(parents=True, exist_ok=True)

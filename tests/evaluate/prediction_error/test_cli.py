@@ -216,3 +216,20 @@ def test_scored_split_val_predicts_the_validation_episodes_only(ds):
         test_episodes, val_episodes = [0], [1, 2]
 
     assert _episodes(ds, PredictionErrorConfig(scored_split="val"), [Checkpoint()])[1].tolist() == [1, 2]
+
+
+def test_a_dimension_that_only_jitters_is_left_out_of_the_errors():
+    from evaluate.common.metrics import group_dims
+
+    rng = np.random.default_rng(0)
+    frames = np.zeros((500, 18))
+    frames[:, 0] = rng.normal(0.0, 0.1, 500)  # hand x moves
+    frames[:, 7] = 1e-5 * rng.normal(size=500)  # a quaternion component that only jitters
+    scale = frame_scale(frames)
+    assert scale[0] > 0 and scale[7] == 0 and "object_quat" not in group_dims(scale)
+    # a readout 1e-5 off on the jittering dimension costs nothing, 0.1 off on the hand costs 1 std
+    pred = frames.copy()
+    pred[:, 7] += 1e-5
+    assert squared_errors(pred, frames, scale)["overall"].max() == 0.0
+    pred[:, 0] += scale[0]
+    assert np.allclose(squared_errors(pred, frames, scale)["overall"], 1.0)

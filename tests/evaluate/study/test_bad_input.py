@@ -36,7 +36,7 @@ def test_unreachable_scheduler(monkeypatch, capsys, tmp_path):
     pytest.importorskip("distributed")
     err = _refused(monkeypatch, capsys, "--profile", "smoke", "--out", tmp_path / "out", "--scheduler",
                    "tcp://127.0.0.1:9")
-    assert "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in err and "drop --scheduler" in err
+    assert "no Dask scheduler answers at tcp://127.0.0.1:9" in err and "drop --scheduler" in err
     assert not (tmp_path / "out").exists()
 
 
