@@ -53,6 +53,9 @@ class TargetsConfig:
     expert; the expert in every folder)."""
     samples: int = 2048
     """Test transitions sampled per Δt for the latent skill (seeded)."""
+    store: Path | None = None
+    """The time-aware model's store, for the latent skill (default: the path its checkpoint
+    records, which is relative to the folder it was trained from)."""
 
 
 def horizon_steps(dt_ms: float) -> int:
@@ -60,11 +63,11 @@ def horizon_steps(dt_ms: float) -> int:
 
 
 @torch.no_grad()
-def latent_skill(run: Path, dt_ms: float, samples: int) -> float | None:
+def latent_skill(run: Path, dt_ms: float, samples: int, store: Path | None = None) -> float | None:
     """1 - MSE(D(h(s), a, Δt), h(s')) / MSE(h(s), h(s')) on the checkpoint's test episodes
     (None where they hold no exact transition at Δt)."""
     model, info = load_world_model(run, device="cpu")
-    ds = Dataset.load(info["dataset"]["path"])
+    ds = Dataset.load(store or info["dataset"]["path"])
     test = np.asarray(info["dataset"]["split"]["test"])
     k = ds.k_of(dt_ms / 1e3)
     starts = np.flatnonzero(ds.sequence_mask(k, 1, test))
@@ -119,7 +122,7 @@ def prediction_targets(cfg: TargetsConfig) -> list[str]:
     name = lambda p: p.parent.parent.name if p.suffix == ".pt" else p.name  # noqa: E731 (the CLI's model name)
     fixed_dt_ms = load_world_model(fixed, device="cpu")[0].train_dt * 1e3
     out = []
-    skill = {f"{d:g}ms": latent_skill(tawm, d, cfg.samples) for d in GRID_MS if d >= 5}
+    skill = {f"{d:g}ms": latent_skill(tawm, d, cfg.samples, cfg.store) for d in GRID_MS if d >= 5}
     out.append(_line("time-aware latent skill vs latent hold, H = 1, > 0 at every grid Δt >= 5 ms", skill,
                      _verdict([None if v is None else v > 0 for v in skill.values()])))
     figs, ok = {}, []

@@ -26,13 +26,19 @@ def runs(small_store, tmp_path_factory):
     return out
 
 
-def test_targets_without_tables_are_not_measured_and_latent_skill_is_computed(runs, monkeypatch, capsys):
+def test_targets_without_tables_are_not_measured_and_latent_skill_is_computed(runs, small_store, monkeypatch, capsys):
     monkeypatch.setattr(sys, "argv", ["targets.py", "--tawm", str(runs / "tawm"), "--fixed", str(runs / "fixed")])
     runpy.run_path(str(SCRIPT), run_name="__main__")
     lines = capsys.readouterr().out.strip().splitlines()
     assert len(lines) == 4 and not any(line.lstrip().startswith("met") for line in lines[1:])
     assert "latent skill" in lines[0] and "5ms:" in lines[0]
     assert all(line.lstrip().startswith("not measured") for line in lines[1:])
+    # --store names the store when the checkpoint's recorded path does not resolve from here
+    monkeypatch.chdir(runs)
+    monkeypatch.setattr(sys, "argv", ["targets.py", "--tawm", str(runs / "tawm"), "--fixed", str(runs / "fixed"),
+                                      "--store", str(small_store)])
+    runpy.run_path(str(SCRIPT), run_name="__main__")
+    assert capsys.readouterr().out.strip().splitlines()[0] == lines[0]
 
 
 def test_learning_curve_lists_held_out_losses_per_run_and_checkpoint(runs, monkeypatch, capsys):
