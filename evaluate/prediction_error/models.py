@@ -32,6 +32,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from evaluate.common.metrics import frame_scale
 from evaluate.prediction_error.references import Rollout, sequence_rows
 from tawm_data.errors import UserError
 from tawm_data.resample import FRAME_DIM, Dataset
@@ -85,7 +86,8 @@ class LatentModelPredictor:
         self._h = ds.physics_dt
         rng = np.random.default_rng(0)
         fit_eps, check_eps = readout_split(train, rng)
-        scale = torch.as_tensor(_std(ds.frame[np.isin(ds.episode_of_row, train)]), device=self.device)
+        # the table's units: static dimensions (std 0 here) are neither fitted for nor scored
+        scale = torch.as_tensor(frame_scale(ds.frame[np.isin(ds.episode_of_row, train)]), device=self.device)
         sets = []
         for eps in (fit_eps, check_eps):
             rows = np.flatnonzero(np.isin(ds.episode_of_row, eps))
@@ -121,13 +123,6 @@ class LatentModelPredictor:
                 out.append(((guess - truth) ** 2).mean(-1).double().cpu().numpy())
         return Rollout(np.stack(frames), np.stack(rewards), np.stack(latent), readout_truth=np.stack(truth_frames),
                        latent_hold_error=np.stack(lat_hold), latent_cv_error=np.stack(lat_cv))
-
-
-def _std(frames: np.ndarray) -> np.ndarray:
-    """Per-dimension std (0 where constant), the units every readout error is reported in, over the
-    non-constant dimensions only (as the table's ``overall`` group)."""
-    std = frames.astype(np.float64).std(axis=0)
-    return np.where(std > 1e-9, std, 0.0)
 
 
 def readout_split(train: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
