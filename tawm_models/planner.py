@@ -62,7 +62,7 @@ class MPPIConfig:
     so MPPI does not buy model and value errors at actions the data never holds. 0: TD-MPC2."""
     value_penalty: float = 0.0
     """Offline (beyond TD-MPC2): uncertainty-penalised terminal value, mean − value_penalty × std
-    over every Q head (the ensemble disagreement FOWM plans with offline; Feng et al., 2023, Eq. 4),
+    over every Q head (the ensemble disagreement FOWM plans with offline; Feng et al., 2023),
     so plans that end where the heads disagree, off the data, score lower. Needs a model with
     ``value_heads``. 0: TD-MPC2's mean of two heads."""
 
