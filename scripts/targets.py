@@ -63,21 +63,25 @@ def horizon_steps(dt_ms: float) -> int:
 
 
 @torch.no_grad()
-def latent_skill(run: Path, dt_ms: float, samples: int, store: Path | None = None) -> float | None:
-    """1 - MSE(D(h(s), a, Δt), h(s')) / MSE(h(s), h(s')) on the checkpoint's test episodes
-    (None where they hold no exact transition at Δt)."""
+def latent_skills(run: Path, dts_ms: list[float], samples: int, store: Path | None = None) -> dict[str, float | None]:
+    """1 - MSE(D(h(s), a, Δt), h(s')) / MSE(h(s), h(s')) on the checkpoint's test episodes at each
+    Δt (None where they hold no exact transition at it); the model and store are loaded once."""
     model, info = load_world_model(run, device="cpu")
     ds = Dataset.load(store or info["dataset"]["path"])
     test = np.asarray(info["dataset"]["split"]["test"])
-    k = ds.k_of(dt_ms / 1e3)
-    starts = np.flatnonzero(ds.sequence_mask(k, 1, test))
-    if len(starts) == 0:
-        return None
-    starts = np.sort(np.random.default_rng(0).choice(starts, size=min(samples, len(starts)), replace=False))
-    batch = ds.gather(starts, np.full(len(starts), k), 1)
-    z, z_next = model.encode(batch.obs[0]), model.encode(batch.obs[1])
-    z_pred = model.dynamics(z, batch.action[0], batch.dt)
-    return float(1.0 - (z_pred - z_next).square().mean() / (z - z_next).square().mean())
+    out: dict[str, float | None] = {}
+    for dt_ms in dts_ms:
+        k = ds.k_of(dt_ms / 1e3)
+        starts = np.flatnonzero(ds.sequence_mask(k, 1, test))
+        if len(starts) == 0:
+            out[f"{dt_ms:g}ms"] = None
+            continue
+        starts = np.sort(np.random.default_rng(0).choice(starts, size=min(samples, len(starts)), replace=False))
+        batch = ds.gather(starts, np.full(len(starts), k), 1)
+        z, z_next = model.encode(batch.obs[0]), model.encode(batch.obs[1])
+        z_pred = model.dynamics(z, batch.action[0], batch.dt)
+        out[f"{dt_ms:g}ms"] = float(1.0 - (z_pred - z_next).square().mean() / (z - z_next).square().mean())
+    return out
 
 
 def _frame(tables: list[Path]) -> pd.DataFrame:
@@ -122,7 +126,7 @@ def prediction_targets(cfg: TargetsConfig) -> list[str]:
     name = lambda p: p.parent.parent.name if p.suffix == ".pt" else p.name  # noqa: E731 (the CLI's model name)
     fixed_dt_ms = load_world_model(fixed, device="cpu")[0].train_dt * 1e3
     out = []
-    skill = {f"{d:g}ms": latent_skill(tawm, d, cfg.samples, cfg.store) for d in GRID_MS if d >= 5}
+    skill = latent_skills(tawm, [d for d in GRID_MS if d >= 5], cfg.samples, cfg.store)
     out.append(_line("time-aware latent skill vs latent hold, H = 1, > 0 at every grid Δt >= 5 ms", skill,
                      _verdict([None if v is None else v > 0 for v in skill.values()])))
     figs, ok = {}, []
