@@ -50,9 +50,12 @@ class CollectConfig:
     """Physics step h, in [0.5ms, 2.5ms]."""
     episode_length: Seconds = 6.25
     """Simulated duration of an episode (default: Meta-World's 500 steps x 12.5 ms)."""
-    schedule: str = "mixed"
-    """Hold schedule: loguniform holds on [h, max-hold], one grid period per episode, mixed, or fixed
-    (every hold exactly --max-hold: a fixed-rate agent's own data)."""
+    schedule: str = "aligned"
+    """Hold schedule: aligned (default: blocks of 8-16 holds at 20, 30 or 50 ms, whose sub-windows
+    chain into sequences at every shorter grid Δt; the long Δt get 3-6× the sequences of mixed),
+    mixed (blocks of every grid period and of log-uniform holds; the default before issue 13),
+    loguniform holds on [h, max-hold], grid (one grid period per episode), or fixed (every hold
+    exactly --max-hold: a fixed-rate agent's own data)."""
     max_hold: Seconds = 0.05
     """Longest hold (control period) drawn by the schedule."""
     stop_on_success: bool = False

@@ -8,7 +8,12 @@ decides which Δt have exact transitions *and* sequences:
 - ``grid``: one period for the whole episode, drawn from the grid;
 - ``fixed``: every hold of every episode is max_hold, as a fixed-rate agent records its data
   (the store a fixed-Δt baseline would have if it had collected the data itself);
-- ``mixed`` (the default): the episode is cut into blocks of 0.3–0.6 s; the blocks run through a
+- ``aligned`` (the default): blocks of 8-16 holds at the long grid periods (20, 30 and 50 ms, those up to
+  max_hold), in a seeded order, repeating. Every shorter grid Δt divides one of them, so each
+  hold's sub-windows chain into sequences there too: per 6.25 s episode ~50 spaced 3-step
+  sequences at 30 and 50 ms and ~120 at 25 ms, where ``mixed`` has 16, 9 and 42, and the same
+  ~6 000 at 1 ms (issue 13: the long Δt were starved);
+- ``mixed`` (the default before issue 13): the episode is cut into blocks of 0.3–0.6 s; the blocks run through a
   loguniform block and then every grid period, in a seeded order, and repeat. Each episode thus
   holds sequences at every grid Δt as well as the log-uniform holds, so any split by episode has
   test data at every Δt of the grid.
@@ -20,8 +25,10 @@ import numpy as np
 
 from tawm_data.errors import UserError
 
-SCHEDULES = ("mixed", "loguniform", "grid", "fixed")
+SCHEDULES = ("mixed", "aligned", "loguniform", "grid", "fixed")
 GRID_MS = (0.5, 1.0, 2.5, 5.0, 10.0, 12.5, 20.0, 25.0, 30.0, 50.0)  # 25 ms: the fixed-Δt baseline (docs/design.md §1)
+ALIGNED_MS = (20.0, 30.0, 50.0)  # every grid period below divides one of them
+ALIGNED_HOLDS = (8, 16)  # holds per aligned block (inclusive)
 BLOCK_S = (0.3, 0.6)  # 11 blocks (log-uniform + 10 periods) average 4.95 s: a whole cycle fits a 6.25 s episode
 
 
@@ -65,6 +72,26 @@ def _mixed(n_steps: int, physics_dt: float, periods: list[int], k_max: int, rng:
     return _fit(np.concatenate(holds), n_steps)
 
 
+def _aligned(n_steps: int, periods: list[int], rng: np.random.Generator) -> np.ndarray:
+    order = rng.permutation(periods).tolist()
+    holds, total, i = [], 0, 0
+    while total < n_steps:
+        k = order[i % len(order)]
+        part = np.full(int(rng.integers(ALIGNED_HOLDS[0], ALIGNED_HOLDS[1] + 1)), k, dtype=np.int64)
+        holds.append(part)
+        total += int(part.sum())
+        i += 1
+    return _fit(np.concatenate(holds), n_steps)
+
+
+def aligned_periods(physics_dt: float, max_hold: float) -> list[int]:
+    """The aligned schedule's periods (physics steps): the grid's 20/30/50 ms up to ``max_hold``,
+    else the longest grid period that fits."""
+    periods = grid_periods(physics_dt, max_hold)
+    long = [k for k in periods if any(abs(k * physics_dt - ms / 1000) < 1e-12 for ms in ALIGNED_MS)]
+    return long or periods[-1:]
+
+
 def draw_holds(kind: str, n_steps: int, physics_dt: float, max_hold: float, rng: np.random.Generator) -> tuple[np.ndarray, str]:
     """Hold lengths in physics steps summing to ``n_steps``, and the episode's schedule label."""
     if kind not in SCHEDULES:
@@ -75,6 +102,8 @@ def draw_holds(kind: str, n_steps: int, physics_dt: float, max_hold: float, rng:
             raise UserError(f"--schedule fixed holds every action for --max-hold, which must be a whole multiple of "
                             f"h = {physics_dt * 1e3:g} ms (got {max_hold * 1e3:g} ms)")
         return _fit(np.full(-(-n_steps // k_max), k_max, dtype=np.int64), n_steps), f"fixed:{k_max}"
+    if kind == "aligned":
+        return _aligned(n_steps, aligned_periods(physics_dt, max_hold), rng), "aligned"
     periods = grid_periods(physics_dt, max_hold)
     if kind == "grid":
         k = int(rng.choice(periods))

@@ -66,9 +66,9 @@ class TDMPC2Learner:
         if cfg.value_target == "dataset" and cfg.horizon < 2:
             raise UserError("--learner.value-target dataset needs --learner.horizon >= 2 (the target uses the next "
                             "dataset action in the sequence)")
-        if not 0.0 < cfg.expectile < 1.0 or cfg.bc_coef < 0:
-            raise UserError(f"need 0 < --learner.expectile < 1 and --learner.bc-coef >= 0 "
-                            f"(got {cfg.expectile}, {cfg.bc_coef})")
+        if not 0.0 < cfg.expectile < 1.0 or cfg.bc_coef < 0 or not 0.0 <= cfg.pi_ema < 1.0:
+            raise UserError(f"need 0 < --learner.expectile < 1, --learner.bc-coef >= 0 and 0 <= --learner.pi-ema < 1 "
+                            f"(got {cfg.expectile}, {cfg.bc_coef}, {cfg.pi_ema})")
         self.cfg, self.device = cfg, torch.device(device)
         self.model = WorldModel(model_cfg, obs_dim, action_dim, time_aware, train_dt).to(self.device)
         m = self.model
@@ -78,6 +78,7 @@ class TDMPC2Learner:
         ], cfg.lr, self.device)
         self.pi_optim = _adam(list(m._pi.parameters()), cfg.lr, self.device, eps=1e-5)
         self._wm_params = [p for g in self.optim.param_groups for p in g["params"]]
+        self._pi_ema = copy.deepcopy(m._pi).requires_grad_(False) if cfg.pi_ema > 0 else None
         self.scale = RunningScale(cfg.polyak, self.device)
         self.rho = cfg.rho ** torch.arange(cfg.horizon + 1, device=self.device, dtype=torch.float32)
         self.updates = 0
@@ -204,6 +205,8 @@ class TDMPC2Learner:
         loss.backward()
         nn.utils.clip_grad_norm_(m._pi.parameters(), cfg.grad_clip_norm, foreach=True)
         self.pi_optim.step()
+        if self._pi_ema is not None:
+            torch._foreach_lerp_(list(self._pi_ema.parameters()), list(m._pi.parameters()), cfg.pi_ema)
         return {"pi": float(loss.detach()), "pi_scale": float(self.scale.value),
                 "entropy": float(entropy.detach().mean()), "bc": float(bc.detach())}
 
@@ -235,11 +238,23 @@ class TDMPC2Learner:
         return {"consistency_rel": float(rel), "reward_r2": float(r2)}
 
     def state_dict(self) -> dict:
-        return {"model": self.model.state_dict(), "optim": self.optim.state_dict(),
-                "pi_optim": self.pi_optim.state_dict(), "scale": self.scale.value.clone(), "updates": self.updates}
+        """With --learner.pi-ema the model's prior is the average (what evaluations load) and
+        ``pi_online`` the weights training continues from."""
+        model = self.model.state_dict()
+        out = {"optim": self.optim.state_dict(), "pi_optim": self.pi_optim.state_dict(),
+               "scale": self.scale.value.clone(), "updates": self.updates}
+        if self._pi_ema is not None:
+            model.update({f"_pi.{k}": v.clone() for k, v in self._pi_ema.state_dict().items()})
+            out["pi_online"] = {k: v.clone() for k, v in self.model._pi.state_dict().items()}
+        return {"model": model, **out}
 
     def load_state_dict(self, state: dict) -> None:
         self.model.load_state_dict(state["model"])
+        if self._pi_ema is not None:
+            if "pi_online" not in state:
+                raise UserError("this checkpoint was trained without --learner.pi-ema: resume it with the same options")
+            self._pi_ema.load_state_dict(self.model._pi.state_dict())
+            self.model._pi.load_state_dict(state["pi_online"])
         # Optimizer.load_state_dict keeps the given tensors (no copy): another live learner's
         # state would be shared and stepped twice.
         self.optim.load_state_dict(copy.deepcopy(state["optim"]))

@@ -138,12 +138,22 @@ class LearnerConfig:
     """Encoder learning rate = lr × this."""
     grad_clip_norm: float = 20.0
     """Gradient-norm clip of the world-model and policy updates."""
-    bc_coef: float = 2.5
+    bc_coef: float = 100.0
     """Offline: weight of a behaviour-cloning term on the policy prior (TD3+BC, Fujimoto & Gu
     2021): bc_coef × the mean squared distance between the prior's mean action and the dataset's
     action at the same rolled-out latent, added to TD-MPC2's policy loss (whose Q is scaled to
     O(1) by its running 5-95 % range). Without it the prior maximises Q at actions the data never
-    holds and turns bang-bang (issue 13). 0: TD-MPC2's online objective."""
+    holds and turns bang-bang (issue 13). 100 (default) makes the prior a behaviour cloner with a
+    small Q tilt and leaves improvement to MPPI: on handle-pull's aligned store (validation seed,
+    checkpoints 1 500-3 000) its success averaged 0.76 against 0.33 at 2.5, and 0.62 against
+    0.12 at the selected checkpoint; TD3+BC's own α = 2.5 is bc_coef 0.4 here. 0: TD-MPC2's
+    online objective."""
+    pi_ema: float = 0.0
+    """Polyak rate of an exponential moving average of the policy prior's weights (Polyak &
+    Juditsky 1992, as TD-MPC2 averages its target Q); 0 = off. When on, checkpoints hold the
+    average as the prior every evaluation uses (its actions and MPPI's π-trajectories), the online
+    weights beside it for resuming. Offline, the online prior's closed-loop success swings between
+    checkpoints 500 updates apart (handle-pull: 1.0 at one, 0 at the next; issue 13)."""
     value_target: Literal["policy", "dataset"] = "policy"
     """TD target's next action: policy (TD-MPC2: a sample of the prior) or dataset (in-sample,
     SARSA/IQL-style: the data's next action a_{t+1}, so Q is only queried where the data has

@@ -102,8 +102,9 @@ def test_other_schema_version_is_refused(tmp_path, tiny_store):
 def test_stop_on_success_ends_episodes_at_their_first_success(tmp_path):
     from tests.conftest import record_store
 
+    # mixed holds: both expert episodes succeed within 2 s (the second one does not under aligned's 20-50 ms holds)
     path = record_store(tmp_path / "s.zarr", task="reach-v3", episodes=2, length=2.0,
-                        policy="expert", stop_on_success=True)
+                        policy="expert", stop_on_success=True, schedule="mixed")
     store = Store(path)
     success = store.data("success")
     for a, b in zip(store.episode_starts(), store.episode_ends, strict=True):

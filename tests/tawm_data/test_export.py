@@ -154,7 +154,7 @@ BAD = [
     (["{s}", "--dt", "10", "--format", "d4rl", "--out", "{o}"], "needs a unit"),
     (["{s}", "--dt", "10ms", "--format", "minari", "--shape", "transitions", "--out", "{o}"],
      "is not one for --format minari"),
-    (["{s}", "--dt", "10ms", "--format", "d4rl", "--shape", "episodes", "--out", "{o}"], "record with --schedule grid"),
+    (["{s}", "--dt", "20ms", "--format", "d4rl", "--shape", "episodes", "--out", "{o}"], "record with --schedule grid"),
     (["{s}", "--dt", "10ms", "--format", "hdf5", "--out", "{o}"], "drop --dt"),
     (["{empty}", "--dt", "10ms", "--format", "d4rl", "--out", "{o}"], "is empty"),
     (["{tampered}", "--dt", "10ms", "--format", "d4rl", "--out", "{o}"], "fails verification"),

@@ -99,3 +99,28 @@ def test_running_scale_tracks_the_5_95_percentile_range():
     slow = RunningScale(polyak=0.01, device=torch.device("cpu"))
     slow.update(x)
     assert slow.value.item() == pytest.approx(1 + 0.01 * 89, rel=1e-4)
+
+
+def test_pi_ema_checkpoints_the_average_prior_and_resumes_from_the_online_one():
+    a = _learner(pi_ema=0.5)
+    init = {k: v.clone() for k, v in a.model._pi.state_dict().items()}
+    for i in range(3):
+        a.update(_batch(i, dt=_mixed()))
+    state = a.state_dict()
+    online = a.model._pi.state_dict()
+    for k, v in online.items():  # three lerps at 0.5 from the initial weights: the average lags the online prior
+        assert torch.equal(state["pi_online"][k], v)
+        assert not torch.equal(state["model"][f"_pi.{k}"], v) or torch.equal(v, init[k])
+    b = _learner(seed=3, pi_ema=0.5)
+    b.load_state_dict(state)
+    rng = torch.get_rng_state()
+    out_a = a.update(_batch(3, dt=_mixed()))
+    torch.set_rng_state(rng)
+    assert b.update(_batch(3, dt=_mixed())) == out_a
+    assert all(torch.equal(v, b.state_dict()["model"][k]) for k, v in a.state_dict()["model"].items())
+    plain = _learner(seed=3)  # without the option a checkpoint's prior is the online one
+    assert "pi_online" not in plain.state_dict()
+    with pytest.raises(UserError, match="without --learner.pi-ema"):
+        _learner(pi_ema=0.5).load_state_dict(plain.state_dict())
+    with pytest.raises(UserError, match="pi-ema"):
+        _learner(pi_ema=1.0)

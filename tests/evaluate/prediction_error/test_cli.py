@@ -73,9 +73,6 @@ def test_constant_velocity_is_exact_on_a_linear_trajectory(ds):
     assert np.allclose(roll.frames[:, 0, 0], [10, 13, 16, 19, 22, 25])
 
 
-@pytest.mark.xfail(strict=True, reason="known regression: since 25 ms joined the hold grid and the expert clips its "
-                   "long-hold commands, one expert episode of the small store with large frame jumps dominates the "
-                   "least-squares fit and linear beats hold by 5 %, not 2x, at 10 ms (held-out: linear is worse)")
 def test_linear_reference_beats_hold_at_one_step(ds):
     k = 20
     train = ds.split(seed=0, stratify=False).train  # the training episodes the 2x margin was measured with
