@@ -198,8 +198,7 @@ class TDMPC2Learner:
         loss = (-(cfg.entropy_coef * entropy + q).mean(dim=(1, 2)) * self.rho[: zs.shape[0]]).mean()
         # TD3+BC (Fujimoto & Gu, 2021): keep the prior's mean action near the dataset's action at
         # the same latent; Q is already O(1) through the running scale, so bc_coef is the trade-off.
-        H = data_action.shape[0]
-        bc = ((info["mu"][:H] - data_action).square().mean(dim=(1, 2)) * self.rho[:H]).mean()
+        bc = self._bc(info["mu"], data_action)
         loss = loss + cfg.bc_coef * bc
         self.pi_optim.zero_grad(set_to_none=True)
         loss.backward()
@@ -209,6 +208,11 @@ class TDMPC2Learner:
             torch._foreach_lerp_(list(self._pi_ema.parameters()), list(m._pi.parameters()), cfg.pi_ema)
         return {"pi": float(loss.detach()), "pi_scale": float(self.scale.value),
                 "entropy": float(entropy.detach().mean()), "bc": float(bc.detach())}
+
+    def _bc(self, mu: torch.Tensor, data_action: torch.Tensor) -> torch.Tensor:
+        """rho-weighted mean squared distance of the prior's mean actions from the data's."""
+        H = data_action.shape[0]
+        return ((mu[:H] - data_action).square().mean(dim=(1, 2)) * self.rho[:H]).mean()
 
     @torch.no_grad()
     def evaluate(self, batch, seed: int = 0) -> dict[str, float]:
@@ -220,10 +224,13 @@ class TDMPC2Learner:
         self.model.eval()
         gen = torch.Generator(device=self.device).manual_seed(seed)
         losses = self._losses(obs, action, reward, dt, generator=gen)
-        self.model.train(was_training)
         out = {k: float(v) for k, v in losses.items() if not k.startswith("_")}
         out.update({f"consistency_t{t + 1}": float(v) for t, v in enumerate(losses["_step_consistency"])})
         out.update(self._scores(losses, reward))
+        # the prior's behaviour-cloning error on held-out data: it falls monotonically while the
+        # prior's closed-loop success swings between checkpoints (issue 13), so it is logged, not selected by
+        out["bc"] = float(self._bc(self.model.pi(losses["_zs"], dt, generator=gen)[1]["mu"], action))
+        self.model.train(was_training)
         return out
 
     def _scores(self, losses: dict, reward: torch.Tensor) -> dict[str, float]:

@@ -63,7 +63,7 @@ def test_evaluate_trains_nothing_and_is_a_function_of_weights():
     a, b = learner.evaluate(_batch(5, dt=_mixed())), learner.evaluate(_batch(5, dt=_mixed()))
     assert a == b
     assert all(torch.equal(v, learner.model.state_dict()[k]) for k, v in state.items())
-    assert {"consistency_t1", "consistency_t3", "consistency_rel", "reward_r2"} <= a.keys()
+    assert {"consistency_t1", "consistency_t3", "consistency_rel", "reward_r2", "bc"} <= a.keys() and a["bc"] > 0
 
 
 def test_fixed_learner_refuses_a_batch_at_another_dt():
