@@ -5,7 +5,7 @@ observations, two-hot reward and TD value cross-entropies (TD target from the Po
 with the min of two random heads), all weighted by rho**t; then the policy prior's update
 (maximise Q scaled by its running 5-95 % range, plus an entropy bonus, plus the offline options'
 behaviour-cloning term); then the target update. With a time-aware model every term is
-conditioned on the sequence's Δt. Offline options (LearnerConfig): bc_coef (TD3+BC),
+conditioned on the sequence's Δt. Offline options (LearnerConfig): bc_coef (TD3+BC), pi_ema (an averaged prior),
 value_target dataset with expectile (in-sample, IQL-style).
 """
 
