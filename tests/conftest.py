@@ -29,7 +29,7 @@ TINY_LENGTH_S = 1.5
 
 @pytest.fixture(scope="session")
 def tiny_store(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """lever-pull-v3, 4 episodes of 1.5 s at h = 0.5 ms (mixed behaviour and hold schedule). Its
+    """lever-pull-v3, 4 episodes of 1.5 s at h = 0.5 ms (the default behaviour mix and hold schedule). Its
     holds reach 50 ms, the top of the trainer's default Δt range (training on it is refused else)."""
     path = record_store(tmp_path_factory.mktemp("stores") / "lever-pull-v3.zarr", length=TINY_LENGTH_S)
     from tawm_data.resample import Dataset
