@@ -97,15 +97,7 @@ class Dataset:
 
     def sequence_mask(self, k: int, length: int = 1, episodes: np.ndarray | None = None) -> np.ndarray:
         """Rows where a sequence of ``length`` exact Δt-steps of k physics steps starts."""
-        ok = self.rem >= k
-        valid = ok.copy()
-        for m in range(1, length):
-            shift = m * k
-            if shift >= len(ok):
-                valid[:] = False
-                break
-            valid[:-shift] &= ok[shift:]
-            valid[-shift:] = False
+        valid = sequence_starts(self.rem, k, length)
         if episodes is not None:
             valid &= np.isin(self.episode_of_row, episodes)
         return valid
@@ -206,6 +198,21 @@ class Dataset:
             offsets = np.concatenate([[0], np.cumsum(counts)])
             self._csr[key] = (np.concatenate(parts), offsets)
         return self._csr[key]
+
+
+def sequence_starts(rem: np.ndarray, k: int, length: int = 1) -> np.ndarray:
+    """Mask of rows where ``length`` consecutive k-step windows each lie inside one hold, given
+    ``rem``, the physics steps left in each row's hold (an episode's last row: 0)."""
+    ok = rem >= k
+    valid = ok.copy()
+    for m in range(1, length):
+        shift = m * k
+        if shift >= len(ok):
+            valid[:] = False
+            break
+        valid[:-shift] &= ok[shift:]
+        valid[-shift:] = False
+    return valid
 
 
 def _cut(order: np.ndarray, fractions, at_least_one: bool) -> list[np.ndarray]:

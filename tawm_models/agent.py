@@ -229,7 +229,7 @@ class TDMPC2Learner:
         out.update(self._scores(losses, reward))
         # the prior's behaviour-cloning error on held-out data: it falls monotonically while the
         # prior's closed-loop success swings between checkpoints (issue 13), so it is logged, not selected by
-        out["bc"] = float(self._bc(self.model.pi(losses["_zs"], dt, generator=gen)[1]["mu"], action))
+        out["bc"] = float(self._bc(self.model.pi(losses["_zs"][: action.shape[0]], dt, generator=gen)[1]["mu"], action))
         self.model.train(was_training)
         return out
 

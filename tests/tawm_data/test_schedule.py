@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from tawm_data.errors import UserError
+from tawm_data.resample import sequence_starts
 from tawm_data.schedule import aligned_periods, draw_holds, grid_periods
 
 H = 0.0005
@@ -33,13 +34,8 @@ def test_fixed_refuses_a_period_that_is_not_a_multiple_of_h():
 def _spaced_sequences(holds: np.ndarray, k: int, length: int = 3) -> int:
     """Starts of exact ``length``-step sequences at k, counted at least k rows apart."""
     rem = np.concatenate([np.arange(n, 0, -1) for n in holds])
-    ok = rem >= k
-    valid = ok.copy()
-    for m in range(1, length):
-        valid[: -m * k] &= ok[m * k:]
-        valid[-m * k:] = False
     count, last = 0, -k
-    for s in np.flatnonzero(valid):
+    for s in np.flatnonzero(sequence_starts(rem, k, length)):
         if s - last >= k:
             count, last = count + 1, s
     return count

@@ -103,14 +103,16 @@ def test_running_scale_tracks_the_5_95_percentile_range():
 
 def test_pi_ema_checkpoints_the_average_prior_and_resumes_from_the_online_one():
     a = _learner(pi_ema=0.5)
-    init = {k: v.clone() for k, v in a.model._pi.state_dict().items()}
+    average = {k: v.clone() for k, v in a.model._pi.state_dict().items()}
     for i in range(3):
         a.update(_batch(i, dt=_mixed()))
+        for k, v in a.model._pi.state_dict().items():  # the average after each update, by hand
+            average[k] = torch.lerp(average[k], v, 0.5)
     state = a.state_dict()
-    online = a.model._pi.state_dict()
-    for k, v in online.items():  # three lerps at 0.5 from the initial weights: the average lags the online prior
+    for k, v in a.model._pi.state_dict().items():
         assert torch.equal(state["pi_online"][k], v)
-        assert not torch.equal(state["model"][f"_pi.{k}"], v) or torch.equal(v, init[k])
+        assert torch.allclose(state["model"][f"_pi.{k}"], average[k], rtol=0, atol=1e-7)
+    assert any(not torch.equal(state["model"][f"_pi.{k}"], v) for k, v in a.model._pi.state_dict().items())
     b = _learner(seed=3, pi_ema=0.5)
     b.load_state_dict(state)
     rng = torch.get_rng_state()
