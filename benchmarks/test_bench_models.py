@@ -9,8 +9,9 @@ summed time is what the update would take if everything but its matmuls were fre
 pytest-benchmark's wall times, the table gives CPU-time medians (``cpu`` columns): with one
 thread they are what the update costs even while other jobs share the cores. Threads:
 ``$TAWM_BENCH_THREADS`` (default: torch's default). ``fixed``, ``tawm-euler`` and ``tawm-rk4`` take
-the default path (``tawm_models.fused.enabled()``); ``fixed-fused`` is the fixed-Δt update with the
-fused LayerNorm+Mish kernel forced on, so the report says whether the default is the faster path.
+the default path (``tawm_models.fused.enabled()``); ``fixed-fused`` and ``fixed-eager`` are the
+fixed-Δt update with the fused LayerNorm+Mish kernel forced on and off, so the report says whether
+the default is the faster path.
 Goals: fixed ≤ 1.5× its bound (issue 4), ≤ 2.0× (issue 17); time-aware/fixed ≤ 1.15 (Euler), ≤ 2.5 (RK4).
 """
 
@@ -24,7 +25,7 @@ import pytest
 import torch
 
 import tawm_models.fused as fused
-from benchmarks.report import faster_line as _faster_line
+from benchmarks.report import path_line
 from tawm_models.agent import TDMPC2Learner
 from tawm_models.config import LearnerConfig, ModelConfig
 from tawm_models.flops import record_matmuls, time_matmuls, total_macs
@@ -32,7 +33,8 @@ from tawm_models.flops import record_matmuls, time_matmuls, total_macs
 pytestmark = pytest.mark.benchmark
 B, H = 256, 3
 KINDS = {"fixed": (False, "euler"), "tawm-euler": (True, "euler"), "tawm-rk4": (True, "rk4"),
-         "fixed-fused": (False, "euler")}
+         "fixed-fused": (False, "euler"), "fixed-eager": (False, "euler")}
+FORCED = {"fixed-fused": True, "fixed-eager": False}
 RESULTS: dict[str, dict] = {}
 
 
@@ -56,9 +58,9 @@ def _cpu_seconds(fn, *args) -> float:
 
 @pytest.mark.parametrize("kind", list(KINDS))
 def test_update_speed(benchmark, kind, threads):
-    if kind == "fixed-fused" and not fused.available():
+    if kind in FORCED and not fused.available():
         pytest.skip("the fused kernel cannot be built here")
-    with fused.use(True) if kind == "fixed-fused" else contextlib.nullcontext():
+    with fused.use(FORCED[kind]) if kind in FORCED else contextlib.nullcontext():
         learner, batch = _setup(kind)
         for _ in range(2):
             learner.update(batch)
@@ -87,6 +89,6 @@ def test_report(threads):
         lines.append(f"{kind:12s} {r['ms']:9.1f} {1e3 / r['ms']:9.2f} {r['gflop']:6.2f} {r['bound_ms']:8.1f} "
                      f"{r['ms'] / r['bound_ms']:7.2f} {r['ms'] / fixed:7.2f} | {r['cpu_ms']:7.1f} "
                      f"{r['bound_cpu_ms']:7.1f} {r['cpu_ms'] / r['bound_cpu_ms']:7.2f} {r['cpu_ms'] / fixed_cpu:7.2f}")
-    lines.append(f"default path: {'fused' if fused.enabled() else 'eager'}; " + _faster_line(RESULTS["fixed"], RESULTS.get("fixed-fused")))
+    lines.append(path_line(RESULTS.get("fixed-fused"), RESULTS.get("fixed-eager")))
     lines.append("goals: fixed <= 1.5x bound (issue 4), <= 2.0x (issue 17); tawm-euler/fixed <= 1.15; tawm-rk4/fixed <= 2.5")
     print("\n".join(lines))

@@ -10,8 +10,9 @@ shapes in this process (``tawm_models.flops.time_matmuls``); their sum is what t
 take if everything but its matmuls were free. Wall times are pytest-benchmark medians; ``cpu``
 columns are CPU-time medians, which with one thread stay meaningful while other jobs share the
 cores. Threads: ``$TAWM_BENCH_THREADS`` (default: torch's). ``fixed`` and ``tawm-euler`` take the
-default path (``tawm_models.fused.enabled()``); ``fixed-fused`` is the same plan with the fused
-LayerNorm+Mish kernel forced on, so the report says whether the default is the faster path.
+default path (``tawm_models.fused.enabled()``); ``fixed-fused`` and ``fixed-eager`` are the same
+plan with the fused LayerNorm+Mish kernel forced on and off, so the report says whether the default
+is the faster path.
 Goals: plan ≤ 1.3× its bound (issue 8), ≤ 1.8× (issue 17).
 """
 
@@ -26,7 +27,7 @@ import torch
 from torch.utils._python_dispatch import TorchDispatchMode
 
 import tawm_models.fused as fused
-from benchmarks.report import faster_line as _faster_line
+from benchmarks.report import path_line
 from tawm_models.config import ModelConfig
 from tawm_models.flops import _MATMULS, Matmul, _describe, time_matmuls, total_macs
 from tawm_models.planner import MPPI, MPPIConfig
@@ -35,7 +36,8 @@ from tawm_models.world_model import WorldModel
 
 pytestmark = pytest.mark.benchmark
 CONTROL_DT = 0.0125
-VARIANTS = {"fixed": (False, None), "tawm-euler": (True, None), "fixed-fused": (False, True)}  # None: default path
+VARIANTS = {"fixed": (False, None), "tawm-euler": (True, None), "fixed-fused": (False, True),
+            "fixed-eager": (False, False)}  # None: default path
 # (iterations, samples, elites, policy trajectories, horizon): TD-MPC2's first, then cheaper ones.
 SETTINGS = [(6, 512, 64, 24, 3), (4, 256, 32, 12, 3), (3, 128, 16, 8, 3), (2, 128, 16, 8, 3),
             (2, 64, 8, 4, 3), (1, 64, 8, 4, 3), (2, 32, 4, 4, 3)]
@@ -82,7 +84,7 @@ def _cpu_median(fn, n: int = 7, timer=time.process_time) -> float:
 @pytest.mark.parametrize("variant", list(VARIANTS))
 def test_plan_latency_vs_matmul_bound(benchmark, variant, threads):
     time_aware, use_fused = VARIANTS[variant]
-    if use_fused and not fused.available():
+    if use_fused is not None and not fused.available():
         pytest.skip("the fused kernel cannot be built here")
     with contextlib.nullcontext() if use_fused is None else fused.use(use_fused):
         planner, obs = _planner(time_aware, MPPIConfig())
@@ -133,6 +135,6 @@ def test_report(threads):
     for name, r in RESULTS.items():
         lines.append(f"{name:12s} {r['ms']:8.1f} {r['gflop']:6.2f} {r['bound_ms']:8.1f} {r['ms'] / r['bound_ms']:7.2f} | "
                      f"{r['cpu_ms']:7.1f} {r['bound_cpu_ms']:7.1f} {r['cpu_ms'] / r['bound_cpu_ms']:7.2f}")
-    lines.append(f"default path: {'fused' if fused.enabled() else 'eager'}; " + _faster_line(RESULTS["fixed"], RESULTS.get("fixed-fused")))
+    lines.append(path_line(RESULTS.get("fixed-fused"), RESULTS.get("fixed-eager")))
     lines.append("goals: plan <= 1.3x bound (issue 8), <= 1.8x (issue 17)")
     print("\n".join(lines))

@@ -10,11 +10,14 @@ loaded with ctypes (no build step, no torch headers); it runs on the OpenMP thre
 (``F.layer_norm`` + :func:`tawm_models.activations.mish`), always for CUDA tensors and other dtypes;
 both paths agree to float32 rounding (tests/tawm_models/test_fused.py).
 
-**The default is the eager path**, because it is the faster one measured here: since the kernel is
-built without ``-ffast-math`` (which set flush-to-zero for the whole process) its Mish loop calls
-scalar ``expf`` and no longer vectorises, and forward+backward on 1024×384 took 5.4 ms against
-2.4 ms eager. ``TAWM_FUSED=1`` turns the kernel on; ``benchmarks/test_bench_models.py`` times both
-paths in one run and says whether the default is still the faster one.
+**The default follows a measurement**: the first process on a machine that needs the choice
+times forward+backward on a (1024, 512) block both ways at its thread count and keeps the faster
+(cached beside the compiled kernel, so every later process makes the same choice; ``choice()``
+returns it with both timings). Here the kernel measured 2.5× faster than the eager ops (1.0 against
+2.6 ms on 1024×384, 1 thread); before its exp was written out (it called scalar ``expf``, and the
+Mish loop did not vectorise) it was 2× slower. ``TAWM_FUSED=1`` or ``0`` overrides the measurement;
+``benchmarks/test_bench_models.py`` times both paths in one run and says whether the default is
+the faster one.
 """
 
 from __future__ import annotations
@@ -22,10 +25,12 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import hashlib
+import json
 import os
 import subprocess
 import sys
 import tempfile
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -39,9 +44,28 @@ _SOURCE = r"""
 #include <stdint.h>
 #include <omp.h>
 
+/* exp(x) for -87 <= x <= 20 (arguments are clamped to it) without a libm call, so the loops
+   around it vectorise: x = n ln2 + r with |r| <= ln2 / 2 (ln2 split in two for an exact n ln2),
+   exp(r) by Cephes' degree-6 polynomial (within 2 ulp of expf), 2^n from the exponent bits. */
+static inline float exp_vec(float x) {
+    x = x < -87.f ? -87.f : (x > 20.f ? 20.f : x);  /* GCC 12 does not vectorise fminf/fmaxf */
+    const float n = floorf(fmaf(x, 1.44269504088896341f, 0.5f));
+    float r = fmaf(n, -0.693359375f, x);
+    r = fmaf(n, 2.12194440e-4f, r);
+    float p = 1.9875691500e-4f;
+    p = fmaf(p, r, 1.3981999507e-3f);
+    p = fmaf(p, r, 8.3334519073e-3f);
+    p = fmaf(p, r, 4.1665795894e-2f);
+    p = fmaf(p, r, 1.6666665459e-1f);
+    p = fmaf(p, r, 5.0000001201e-1f);
+    p = fmaf(p * r, r, r) + 1.f;
+    union { int32_t i; float f; } scale = {.i = ((int32_t)n + 127) << 23};
+    return p * scale.f;
+}
+
 /* mish(u) with e = exp(min(u, 20)): tanh(softplus(u)) = n / (n + 2), n = e (e + 2);
    above u = 20 the ratio is 1 in float32, and the clamp keeps e finite. */
-#define MISH_T(u, e, n, inv) float e = expf(fminf(u, 20.f)); float n = e * (e + 2.f); \
+#define MISH_T(u, e, n, inv) float e = exp_vec(u); float n = e * (e + 2.f); \
                              float inv = 1.f / (n + 2.f);
 
 void ln_mish_forward(const float *x, const float *w, const float *b, float *y, float *mean,
@@ -163,13 +187,76 @@ def available() -> bool:
 
 
 _FORCED: bool | None = None  # set by use(): overrides TAWM_FUSED in this process
+_CHOICE: dict | None = None  # the measured choice, once read or made in this process
+
+
+def _time_ms(on: bool, x: torch.Tensor, w: torch.Tensor, b: torch.Tensor, g: torch.Tensor) -> float:
+    times = []
+    for i in range(13):
+        start = time.perf_counter()
+        x.grad = w.grad = b.grad = None
+        with use(on):
+            ln_mish(x, w, b).backward(g)
+        if i >= 3:  # warm-up first
+            times.append(time.perf_counter() - start)
+    return sorted(times)[len(times) // 2] * 1e3
+
+
+def choice() -> dict:
+    """The measured default: ``{"fused": bool, "fused_ms", "eager_ms", "threads"}`` (forward+backward
+    of a (1024, 512) block at this thread count), measured once per machine and thread count."""
+    global _CHOICE
+    threads = torch.get_num_threads()
+    if _CHOICE is not None and _CHOICE["threads"] == threads:
+        return _CHOICE
+    if not available():
+        return {"fused": False, "fused_ms": None, "eager_ms": None, "threads": threads}
+    path = _cache_dir() / f"ln_mish_{_cpu_key()}_choice_t{threads}.json"
+    try:
+        _CHOICE = json.loads(path.read_text())
+        return _CHOICE
+    except (OSError, ValueError):
+        pass
+    with torch.inference_mode(False), torch.enable_grad():  # the first call may come from the planner
+        gen = torch.Generator().manual_seed(0)
+        x, g = torch.randn(1024, 512, generator=gen).requires_grad_(), torch.randn(1024, 512, generator=gen)
+        w, b = (torch.randn(512, generator=gen).requires_grad_() for _ in range(2))
+        fused_ms, eager_ms = _time_ms(True, x, w, b, g), _time_ms(False, x, w, b, g)
+        fused_ms = min(fused_ms, _time_ms(True, x, w, b, g))  # interleaved: a load spike hits both
+        eager_ms = min(eager_ms, _time_ms(False, x, w, b, g))
+    _CHOICE = {"fused": fused_ms < eager_ms, "fused_ms": fused_ms, "eager_ms": eager_ms, "threads": threads}
+    try:  # the first writer wins: processes started together keep one choice
+        tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(_CHOICE))
+        os.link(tmp, path)
+    except OSError:
+        with contextlib.suppress(OSError, ValueError):
+            _CHOICE = json.loads(path.read_text())
+    finally:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+    return _CHOICE
 
 
 def enabled() -> bool:
-    """Whether :func:`ln_mish` runs the kernel: ``TAWM_FUSED=1`` (default ``0``, the eager path; see
-    the module docstring for the measurement) or :func:`use`, and the kernel is available."""
-    on = _FORCED if _FORCED is not None else os.environ.get("TAWM_FUSED", "0") == "1"
+    """Whether :func:`ln_mish` runs the kernel: :func:`use`, else ``TAWM_FUSED=1``/``0``, else the
+    measured :func:`choice`; never when the kernel is unavailable."""
+    if _FORCED is not None:
+        on = _FORCED
+    elif os.environ.get("TAWM_FUSED") in ("0", "1"):
+        on = os.environ["TAWM_FUSED"] == "1"
+    else:
+        on = choice()["fused"]
     return on and available()
+
+
+def decided_by() -> str:
+    """What sets :func:`enabled` now: ``"use()"``, ``"TAWM_FUSED"``, ``"measurement"`` or ``"no kernel"``."""
+    if not available():
+        return "no kernel"
+    if _FORCED is not None:
+        return "use()"
+    return "TAWM_FUSED" if os.environ.get("TAWM_FUSED") in ("0", "1") else "measurement"
 
 
 @contextlib.contextmanager

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 import torch
 import torch.nn.functional as F
@@ -54,10 +56,50 @@ def test_fallback_paths_match(monkeypatch):
     assert torch.allclose(ln_mish(x.double(), w.double(), b.double()), want.double(), atol=1e-5)
 
 
-def test_default_is_the_eager_path(monkeypatch):
+def test_default_follows_the_measurement(monkeypatch, tmp_path):
     monkeypatch.delenv("TAWM_FUSED", raising=False)
-    assert not fused.enabled()
+    monkeypatch.setattr(fused, "_cache_dir", lambda: tmp_path)
+    monkeypatch.setattr(fused, "_CHOICE", None)
+    with torch.inference_mode():  # as when the planner makes the first call
+        made = fused.choice()
+    assert fused.enabled() == (made["fused"] and fused.available())
+    if fused.available():
+        assert made["fused"] == (made["fused_ms"] < made["eager_ms"])
+        saved = json.loads(next(tmp_path.glob("*_choice_t*.json")).read_text())
+        assert saved == made
+        # a later process reads the machine's choice instead of measuring again
+        (next(tmp_path.glob("*_choice_t*.json"))).write_text(json.dumps({**made, "fused": not made["fused"]}))
+        monkeypatch.setattr(fused, "_CHOICE", None)
+        assert fused.enabled() == (not made["fused"])
     monkeypatch.setenv("TAWM_FUSED", "1")
     assert fused.enabled() == fused.available()
+    monkeypatch.setenv("TAWM_FUSED", "0")
+    assert not fused.enabled()
+    monkeypatch.setenv("TAWM_FUSED", "1")
     with fused.use(False):
         assert not fused.enabled()
+
+
+@needs_kernel
+def test_exp_covers_the_clamped_range():
+    """Pre-activations far beyond the kernel's exp clamp (-87, 20) still match the eager ops."""
+    gen = torch.Generator().manual_seed(0)
+    x = torch.randn(64, 256, generator=gen) * 3
+    w, b = torch.randn(256, generator=gen) * 25, torch.randn(256, generator=gen) * 5  # u in about ±200
+    g = torch.randn(64, 256, generator=gen)
+    with fused.use(True):
+        got_all = _grads(ln_mish, x, w, b, g)
+    for got, want in zip(got_all, _grads(_reference, x, w, b, g), strict=True):
+        assert torch.allclose(got, want, rtol=1e-4, atol=1e-5)
+
+
+def test_decided_by_names_the_switch(monkeypatch):
+    monkeypatch.delenv("TAWM_FUSED", raising=False)
+    if not fused.available():
+        assert fused.decided_by() == "no kernel"
+        return
+    assert fused.decided_by() == "measurement"
+    monkeypatch.setenv("TAWM_FUSED", "0")
+    assert fused.decided_by() == "TAWM_FUSED"
+    with fused.use(True):
+        assert fused.decided_by() == "use()"
