@@ -1,7 +1,10 @@
 """Recorder throughput vs raw ``mj_step`` and Meta-World's own loop, measured in one run.
 
-Run: ``bash scripts/bench.sh benchmarks/test_bench_recorder.py``. Goal (issue 2): recorder rows/s
->= 0.5x raw ``mj_step`` steps/s per core (about 10x Meta-World's ``env.step`` at frame_skip 1).
+Run: ``bash scripts/bench.sh benchmarks/test_bench_recorder.py``. Goals: recorder rows/s >= 0.5x
+raw ``mj_step`` steps/s per core (issue 2; about 10x Meta-World's ``env.step`` at frame_skip 1);
+with the reward/success labels >= 0.35x (issue 17). The labelled rate is also measured with
+Meta-World's own ``touching_object`` (``make_env`` replaces it by an array-based twin, tested equal
+in tests/tawm_data/test_tasks.py), so the report shows what that replacement gives.
 """
 
 import time
@@ -15,7 +18,7 @@ from tawm_data.frames import frame_spec
 from tawm_data.recorder import Recorder
 from tawm_data.tasks import make_env, reset_to_layout
 
-TASK, H, DURATION = "assembly-v3", 0.0005, 6.25
+H, DURATION = 0.0005, 6.25
 
 
 def _rate(fn, n):
@@ -41,10 +44,11 @@ def _metaworld_loop(env, n):
 
 
 @pytest.mark.benchmark
+@pytest.mark.parametrize("task", ["assembly-v3", "sweep-into-v3"])
 @pytest.mark.parametrize("behaviour", ["random", "expert"])
-def test_recorder_rows_per_second_vs_raw_mj_step(benchmark, behaviour):
-    env = make_env(TASK)
-    rec = Recorder(TASK, H, env, frame_spec(env))
+def test_recorder_rows_per_second_vs_raw_mj_step(benchmark, task, behaviour):
+    env = make_env(task)
+    rec = Recorder(task, H, env, frame_spec(env))
     ep = rec.record(0, behaviour, DURATION, "mixed", 0.05, label=False)
     layout = ep.rand_vec
     n = ep.n_rows - 1
@@ -57,8 +61,13 @@ def test_recorder_rows_per_second_vs_raw_mj_step(benchmark, behaviour):
                                 rounds=5, iterations=1)
     loop = result.n_rows / benchmark.stats.stats.mean
     labelled = _rate(lambda: rec.record(99, behaviour, DURATION, "mixed", 0.05), result.n_rows)
+    patched = env.__dict__.pop("touching_object", None)
+    metaworlds = _rate(lambda: rec.record(99, behaviour, DURATION, "mixed", 0.05), result.n_rows)
+    if patched is not None:
+        env.touching_object = patched
     benchmark.extra_info.update(raw_mj_step=raw, metaworld_env_step=mw, recorder_rows=loop, recorder_labelled_rows=labelled,
-                                ratio_vs_raw=loop / raw, ratio_vs_metaworld=loop / mw)
-    print(f"\n[{behaviour}] raw mj_step {raw:,.0f}/s | Meta-World env.step (frame_skip 1) {mw:,.0f}/s | "
+                                ratio_vs_raw=loop / raw, ratio_vs_metaworld=loop / mw, labelled_ratio_vs_raw=labelled / raw)
+    print(f"\n[{task} {behaviour}] raw mj_step {raw:,.0f}/s | Meta-World env.step (frame_skip 1) {mw:,.0f}/s | "
           f"recorder {loop:,.0f} rows/s = {loop / raw:.2f}x raw, {loop / mw:.1f}x Meta-World | "
-          f"with reward/success labels {labelled:,.0f} rows/s")
+          f"with labels {labelled:,.0f} rows/s = {labelled / raw:.2f}x raw (goal 0.35x; with Meta-World's own "
+          f"touching_object {metaworlds:,.0f} rows/s = {metaworlds / raw:.2f}x)")

@@ -65,6 +65,27 @@ def _patch_assembly(env: Any) -> None:
             env._get_id_main_object = lambda: geom_id
 
 
+def _patch_contacts(env: Any) -> None:
+    """Meta-World's ``touching_object`` (in the reward of 14 tasks, sweep-into among them) builds a
+    Python object per contact, twice: ~200 µs a call, 4/5 of labelling such a task. The same test
+    on the contact arrays, summing the same forces in the same order, gives the same answer."""
+    pads = [mujoco.mj_name2id(env.model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in ("leftpad_geom", "rightpad_geom")]
+    if min(pads) < 0:
+        return
+
+    def touching_object(object_geom_id: int) -> bool:
+        contact = env.data.contact
+        g1, g2 = contact.geom1, contact.geom2
+        with_object = (g1 == object_geom_id) | (g2 == object_geom_id)
+        forces = []
+        for pad in pads:
+            addresses = contact.efc_address[with_object & ((g1 == pad) | (g2 == pad))]
+            forces.append(sum(env.data.efc_force[addresses].tolist()))  # Python's sum, as Meta-World's
+        return 0 < forces[0] and 0 < forces[1]
+
+    env.touching_object = touching_object
+
+
 def make_env(task: str) -> Any:
     """A Meta-World env for ``task`` with the goal observable (as MT1 sets it)."""
     from metaworld.env_dict import ALL_V3_ENVIRONMENTS
@@ -80,6 +101,7 @@ def make_env(task: str) -> Any:
     env.__dict__.pop("sawyer_observation_space", None)
     env._set_task_inner()
     _patch_assembly(env)
+    _patch_contacts(env)
     return env
 
 
