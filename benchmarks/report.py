@@ -18,3 +18,34 @@ def path_line(fused_run: dict | None, eager_run: dict | None) -> str:
     return (f"default path: {default} ({how}); here fused {fused_run['ms']:.1f} ms vs eager {eager_run['ms']:.1f} ms "
             f"(wall), {fused_run['cpu_ms']:.1f} vs {eager_run['cpu_ms']:.1f} ms (CPU): the {faster} path is faster, "
             f"{'the default' if faster == default else 'NOT the default'}")
+
+
+def torch_profile_table(fn, runs: int = 3, rows: int = 12) -> str:
+    """Where ``fn``'s time goes: torch ops by self CPU time per call of ``fn`` (torch.profiler)."""
+    from torch.profiler import ProfilerActivity, profile
+
+    fn()
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        for _ in range(runs):
+            fn()
+    events = sorted(prof.key_averages(), key=lambda e: e.self_cpu_time_total, reverse=True)
+    total = sum(e.self_cpu_time_total for e in events)
+    lines = [f"  {'op':40s} {'self ms/call':>12s} {'share':>6s} {'calls':>6s}"]
+    for e in events[:rows]:
+        lines.append(f"  {e.key[:40]:40s} {e.self_cpu_time_total / runs / 1e3:12.2f} "
+                     f"{e.self_cpu_time_total / total:6.1%} {e.count // runs:6d}")
+    return "\n".join(lines)
+
+
+def python_profile_table(fn, rows: int = 12) -> str:
+    """Where ``fn``'s time goes: Python functions by own time (cProfile), for the recorder."""
+    import cProfile
+    import io
+    import pstats
+
+    prof = cProfile.Profile()
+    prof.runcall(fn)
+    text = io.StringIO()
+    pstats.Stats(prof, stream=text).sort_stats("tottime").print_stats(rows)
+    body = text.getvalue()
+    return body[body.index("ncalls"):].rstrip() if "ncalls" in body else body

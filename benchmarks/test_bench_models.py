@@ -25,7 +25,7 @@ import pytest
 import torch
 
 import tawm_models.fused as fused
-from benchmarks.report import path_line
+from benchmarks.report import path_line, torch_profile_table
 from tawm_models.agent import TDMPC2Learner
 from tawm_models.config import LearnerConfig, ModelConfig
 from tawm_models.flops import record_matmuls, time_matmuls, total_macs
@@ -91,4 +91,8 @@ def test_report(threads):
                      f"{r['bound_cpu_ms']:7.1f} {r['cpu_ms'] / r['bound_cpu_ms']:7.2f} {r['cpu_ms'] / fixed_cpu:7.2f}")
     lines.append(path_line(RESULTS.get("fixed-fused"), RESULTS.get("fixed-eager")))
     lines.append("goals: fixed <= 1.5x bound (issue 4), <= 2.0x (issue 17); tawm-euler/fixed <= 1.15; tawm-rk4/fixed <= 2.5")
+    if RESULTS["fixed"]["ms"] > 2.0 * RESULTS["fixed"]["bound_ms"]:
+        learner, batch = _setup("fixed")
+        lines.append("the default update is above 2.0x its bound; where its time goes (torch.profiler, 3 updates):")
+        lines.append(torch_profile_table(lambda: learner.update(batch)))
     print("\n".join(lines))

@@ -27,7 +27,7 @@ import torch
 from torch.utils._python_dispatch import TorchDispatchMode
 
 import tawm_models.fused as fused
-from benchmarks.report import path_line
+from benchmarks.report import path_line, torch_profile_table
 from tawm_models.config import ModelConfig
 from tawm_models.flops import _MATMULS, Matmul, _describe, time_matmuls, total_macs
 from tawm_models.planner import MPPI, MPPIConfig
@@ -137,4 +137,8 @@ def test_report(threads):
                      f"{r['cpu_ms']:7.1f} {r['bound_cpu_ms']:7.1f} {r['cpu_ms'] / r['bound_cpu_ms']:7.2f}")
     lines.append(path_line(RESULTS.get("fixed-fused"), RESULTS.get("fixed-eager")))
     lines.append("goals: plan <= 1.3x bound (issue 8), <= 1.8x (issue 17)")
+    if RESULTS["fixed"]["ms"] > 1.8 * RESULTS["fixed"]["bound_ms"]:
+        planner, obs = _planner(False, MPPIConfig())
+        lines.append("the default plan is above 1.8x its bound; where its time goes (torch.profiler, 3 plans):")
+        lines.append(torch_profile_table(lambda: planner.plan(obs, CONTROL_DT)))
     print("\n".join(lines))

@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from benchmarks.report import python_profile_table
 from tawm_data.frames import frame_spec
 from tawm_data.recorder import Recorder
 from tawm_data.tasks import make_env, reset_to_layout
@@ -71,3 +72,6 @@ def test_recorder_rows_per_second_vs_raw_mj_step(benchmark, task, behaviour):
           f"recorder {loop:,.0f} rows/s = {loop / raw:.2f}x raw, {loop / mw:.1f}x Meta-World | "
           f"with labels {labelled:,.0f} rows/s = {labelled / raw:.2f}x raw (goal 0.35x; with Meta-World's own "
           f"touching_object {metaworlds:,.0f} rows/s = {metaworlds / raw:.2f}x)")
+    if labelled / raw < 0.35:
+        print("labelled recording is below 0.35x raw mj_step; where a 1.25 s episode's time goes (cProfile):")
+        print(python_profile_table(lambda: rec.record(98, behaviour, 1.25, "mixed", 0.05)))
