@@ -5,8 +5,12 @@
 #   2. train a small time-aware model and the fixed-Δt (25 ms) baseline on it, side by side, with
 #      the offline recipe (behaviour cloning on the prior, the best held-out checkpoint kept);
 #   3. score both against the reference predictors on the held-out test episodes (20, every
-#      behaviour kind) at the paper's Δt grid and the fixed model's 25 ms, and print issue 13's
-#      prediction targets (scripts/targets.py; the closed-loop ones need python -m evaluate.closed_loop).
+#      behaviour kind) at the paper's Δt grid and the fixed model's 25 ms;
+#   4. choose each model's controller checkpoint by its policy prior's closed-loop success on
+#      validation seed 1 (python -m evaluate.closed_loop.select), then run both priors and the
+#      scripted expert on test seeds 2 and 3 at 10-50 ms;
+#   5. print issue 13's targets (scripts/targets.py; MPPI's closed-loop target needs the MPPI run
+#      README.md gives, ~20 minutes more).
 # Rerunning it resumes: finished stages are kept, not redone.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -36,5 +40,15 @@ for pair in 10:25 20:12; do
   $PY -m evaluate.prediction_error --store "data/$TASK.zarr" --models "${MODELS[@]}" \
     --dt-grid "${pair%%:*}ms" --horizon "${pair##*:}" --out "$OUT-${pair%%:*}ms-0.25s"
 done
+pids=()
+for run in "${MODELS[@]}"; do
+  $PY -m evaluate.closed_loop.select --run "$run" --seeds 1 --episodes 20 --threads 1 &
+  pids+=($!)
+done
+for pid in "${pids[@]}"; do wait "$pid"; done
+CL=results/closed_loop/$TASK
+$PY -m evaluate.closed_loop --models "tawm=${MODELS[0]}/checkpoints/best_closed_loop.pt" \
+  "fixed=${MODELS[1]}/checkpoints/best_closed_loop.pt" --controllers policy expert --fixed-modes direct \
+  --dt-grid 10ms 20ms 25ms 30ms 50ms --episodes 20 --seeds 2 3 --workers 2 --out "$CL"
 $PY scripts/targets.py --tawm "${MODELS[0]}" --fixed "${MODELS[1]}" --prediction "$OUT" "$OUT-10ms-0.25s" "$OUT-20ms-0.25s" \
-  | tee "$OUT/targets.txt"
+  --closed-loop "$CL" --closed-loop-model tawm | tee "$OUT/targets.txt"

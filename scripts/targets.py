@@ -51,6 +51,8 @@ class TargetsConfig:
     closed_loop: list[Path] = field(default_factory=list)
     """Output folders of python -m evaluate.closed_loop run on the time-aware model alone (mppi, policy,
     expert; the expert in every folder)."""
+    closed_loop_model: str | None = None
+    """Count only the controllers of this model label (for folders holding several models)."""
     samples: int = 2048
     """Test transitions sampled per Δt for the latent skill (seeded)."""
     store: Path | None = None
@@ -169,6 +171,8 @@ def closed_loop_targets(cfg: TargetsConfig) -> list[str]:
     out = []
     for kind, goal in (("mppi", 0.8), ("policy", 0.5)):
         sel = df[(df.kind == kind) & (df["mode"] == "time-aware") & df.plan_dt_ms.isna()]  # plans at the control Δt
+        if cfg.closed_loop_model is not None:
+            sel = sel[sel.model == cfg.closed_loop_model]
         sel = sel.set_index(["task", "dt_ms"]).value
         sel = sel[sel.index.isin(cells)]
         figs = {f"{t} {d:g}ms": float(v) for (t, d), v in sel.items()}

@@ -65,3 +65,25 @@ def test_figures_compared_at_one_dt_and_horizon_come_from_one_table(tmp_path):
     df = targets["_frame"]([tmp_path / "main", tmp_path / "long"])
     t, f = (targets["_at"](df, 25.0, 10, model=m) for m in ("tawm", "fixed"))
     assert (t, f) == (0.30, 0.26)
+
+
+def test_closed_loop_targets_count_the_named_model_and_cells_where_the_expert_succeeds(tmp_path):
+    import pandas as pd
+
+    targets = runpy.run_path(str(SCRIPT))
+    rows = []
+    for dt, expert in ((10.0, 1.0), (25.0, 0.95), (50.0, 0.5)):  # 50 ms: no ceiling, not counted
+        rows.append({"kind": "expert", "model": "", "mode": "", "plan_dt_ms": None, "value": expert})
+        for model, value in (("cl", 0.9), ("loss", 0.3)):
+            for kind in ("policy", "mppi"):
+                rows.append({"kind": kind, "model": model, "mode": "time-aware", "plan_dt_ms": None, "value": value})
+        for r in rows[-5:]:
+            r.update(task="lever-pull-v3", dt_ms=dt, metric="success_any")
+    (tmp_path / "cl").mkdir()
+    pd.DataFrame(rows).to_csv(tmp_path / "cl" / "closed_loop.csv", index=False)
+    cfg = lambda **kw: targets["TargetsConfig"](tawm=Path("t"), fixed=Path("f"), closed_loop=[tmp_path / "cl"], **kw)  # noqa: E731
+    named = targets["closed_loop_targets"](cfg(closed_loop_model="cl"))
+    assert all(line.lstrip().startswith("met") and "mean: 0.9000" in line and "50ms" not in line for line in named)
+    pooled = targets["closed_loop_targets"](cfg())
+    assert all("mean: 0.6000" in line for line in pooled)
+    assert pooled[0].lstrip().startswith("missed") and pooled[1].lstrip().startswith("met")

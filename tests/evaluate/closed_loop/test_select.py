@@ -38,7 +38,7 @@ def test_select_scores_every_checkpoint_and_links_the_best(run_dir):
     table = pd.read_csv(got["table"])
     assert sorted(table["update"]) == [1, 2]
     best = run_dir / "checkpoints" / f"update_{int(table['update'][0]):08d}.pt"
-    assert got["chosen"] == best and os.path.samefile(got["link"], best)
+    assert got["chosen"] == best and os.path.samefile(got["link"], best) and got["link"].name == LINK
     assert (run_dir / "selection" / "provenance.json").exists()
 
 
