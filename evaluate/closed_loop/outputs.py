@@ -24,9 +24,12 @@ def settings_line(cfg, plan) -> str:
     m = cfg.mppi
     proto = (f"protocol tawm-paper ({cfg.paper_steps} agent steps, success read at the last)" if cfg.protocol == "tawm-paper"
              else f"protocol ours (h = {format_ms(plan.physics_dt)}, episodes of {cfg.episode_length:g} s)")
-    return (f"{proto}; {cfg.episodes} episodes × {len(cfg.seeds)} seed(s) per cell; MPPI {m.iterations} iterations × "
-            f"{m.num_samples} samples ({m.num_pi_trajs} from the policy), {m.num_elites} elites, horizon {m.horizon}, "
-            f"temperature {m.temperature}, std [{m.min_std}, {m.max_std}].")
+    line = f"{proto}; {cfg.episodes} episodes × {len(cfg.seeds)} seed(s) per cell"
+    if "mppi" not in cfg.controllers:  # the MPPI settings would describe nothing that ran
+        return line + "."
+    return (f"{line}; MPPI {m.iterations} iterations × {m.num_samples} samples ({m.num_pi_trajs} from the policy), "
+            f"{m.num_elites} elites, horizon {m.horizon}, temperature {m.temperature}, std [{m.min_std}, {m.max_std}]"
+            f"{f', prior-coef {m.prior_coef:g}' if m.prior_coef else ''}{', prior mean trajectory' if m.prior_mean_traj else ''}.")
 
 
 def write_outputs(cfg, plan, results: list[dict], skipped: int) -> dict:

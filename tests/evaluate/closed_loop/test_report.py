@@ -26,3 +26,17 @@ def test_summary_headline_normalised_return_and_a_weak_expert(tmp_path):
     assert expert < EXPERT_CEILING  # 0.1 s is too short for the expert to pull the lever
     assert "The expert is no ceiling" in text and "lever-pull-v3 at 25 ms" in text
     assert paths["figure"].exists()
+
+
+def test_settings_line_names_mppi_only_when_it_ran():
+    from types import SimpleNamespace
+
+    from evaluate.closed_loop.outputs import settings_line
+    from tawm_models.planner import MPPIConfig
+
+    plan = SimpleNamespace(physics_dt=0.0005)
+    cfg = lambda controllers, **m: SimpleNamespace(  # noqa: E731
+        mppi=MPPIConfig(**m), protocol="ours", episode_length=2.5, episodes=20, seeds=[2, 3], controllers=controllers)
+    assert "MPPI" not in settings_line(cfg(["policy", "expert"]), plan)
+    line = settings_line(cfg(["mppi"], iterations=2, prior_coef=300.0, prior_mean_traj=True), plan)
+    assert "MPPI 2 iterations" in line and "prior-coef 300" in line and "prior mean trajectory" in line
