@@ -29,6 +29,7 @@ import torch
 
 from tawm_data.errors import UserError
 from tawm_data.provenance import git_commit, versions
+from tawm_models import fused
 from tawm_models.config import arch_from_dict
 from tawm_models.device import resolve_device
 
@@ -38,8 +39,9 @@ BEST = "best.pt"
 
 
 def provenance() -> dict:
-    return {"versions": versions(), "git_commit": git_commit(),
-            "saved_at": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    """Versions, commit, time, and which LayerNorm+Mish path ran (the two differ in float rounding)."""
+    return {"versions": versions(), "git_commit": git_commit(), "saved_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            "ln_mish": f"{'fused' if fused.enabled() else 'eager'} ({fused.decided_by()})"}
 
 
 def save_checkpoint(path: Path, payload: dict) -> Path:

@@ -65,6 +65,7 @@ def test_cli_end_to_end(tiny_store, tmp_path):
     assert ckpt["dataset"]["fingerprint"] == ds.fingerprint and ckpt["dataset"]["task"] == "lever-pull-v3"
     assert ckpt["config"]["dt"]["high"] == 0.02 and ckpt["update"] == 6
     assert {"torch", "numpy", "tawm"} <= ckpt["provenance"]["versions"].keys() and ckpt["provenance"]["git_commit"]
+    assert ckpt["provenance"]["ln_mish"].split()[0] in ("fused", "eager")
     model, info = load_world_model(out / "checkpoints" / "update_00000006.pt", device="cpu")
     assert model.time_aware and info["model"]["arch"]["latent_dim"] == 16
     z = model.encode(torch.zeros(2, 39))
