@@ -94,13 +94,18 @@ def checkpoint_name(update: int) -> str:
     return f"update_{update:08d}.pt"
 
 
-def latest_checkpoint(run_dir: Path) -> Path:
-    """The checkpoint with the most updates in ``run_dir/checkpoints`` (or ``run_dir``)."""
+def saved_checkpoints(run_dir: Path) -> list[Path]:
+    """Every ``update_*.pt`` in ``run_dir/checkpoints`` (or ``run_dir``), oldest first."""
     folder = run_dir / "checkpoints" if (run_dir / "checkpoints").is_dir() else run_dir
     found = sorted(folder.glob("update_*.pt"))
     if not found:
-        raise UserError(f"{run_dir} holds no checkpoint (checkpoints/update_*.pt): train with python -m tawm_models.train")
-    return found[-1]
+        raise UserError(f"{run_dir} holds no checkpoints (checkpoints/update_*.pt): train with python -m tawm_models.train")
+    return found
+
+
+def latest_checkpoint(run_dir: Path) -> Path:
+    """The checkpoint with the most updates in ``run_dir/checkpoints`` (or ``run_dir``)."""
+    return saved_checkpoints(run_dir)[-1]
 
 
 def selected_checkpoint(run_dir: Path) -> Path:

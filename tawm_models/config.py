@@ -153,7 +153,8 @@ class LearnerConfig:
     Juditsky 1992, as TD-MPC2 averages its target Q); 0 = off. When on, checkpoints hold the
     average as the prior every evaluation uses (its actions and MPPI's π-trajectories), the online
     weights beside it for resuming. Offline, the online prior's closed-loop success swings between
-    checkpoints 500 updates apart (handle-pull: 1.0 at one, 0 at the next; issue 13)."""
+    checkpoints 500 updates apart (handle-pull, time-aware seed 1, validation seed: 0.76 at 2 500,
+    0.09 at 3 000; issue 13)."""
     value_target: Literal["policy", "dataset"] = "policy"
     """TD target's next action: policy (TD-MPC2: a sample of the prior) or dataset (in-sample,
     SARSA/IQL-style: the data's next action a_{t+1}, so Q is only queried where the data has

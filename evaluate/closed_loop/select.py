@@ -27,8 +27,9 @@ import tyro
 from evaluate.closed_loop.cli import ClosedLoopConfig, run
 from evaluate.closed_loop.report import wilson
 from evaluate.common.outputs import write_provenance
-from tawm_data.errors import UserError, cli_main
+from tawm_data.errors import cli_main
 from tawm_data.units import Seconds
+from tawm_models.checkpoint import checkpoint_name, saved_checkpoints
 from tawm_models.planner import MPPIConfig
 
 LINK = "best_closed_loop.pt"
@@ -60,13 +61,6 @@ class SelectConfig:
     """Show a tqdm bar over cells."""
 
 
-def _checkpoints(run_dir: Path) -> list[Path]:
-    found = sorted((run_dir / "checkpoints").glob("update_*.pt"))
-    if not found:
-        raise UserError(f"{run_dir} has no checkpoints/update_*.pt: pass a run folder of python -m tawm_models.train")
-    return found
-
-
 def score(episodes: pd.DataFrame) -> pd.DataFrame:
     """Success at any step over all episodes of the grid (every Δt has as many) per checkpoint,
     with Wilson's 95 % interval; best first, ties to the later update."""
@@ -80,7 +74,7 @@ def score(episodes: pd.DataFrame) -> pd.DataFrame:
 
 def select(cfg: SelectConfig) -> dict:
     """Score every checkpoint, write the selection and link the best; returns it."""
-    checkpoints = _checkpoints(cfg.run)
+    checkpoints = saved_checkpoints(cfg.run)
     out = cfg.run / "selection"
     loop = ClosedLoopConfig(models=[f"u{p.stem.split('_')[1]}={p}" for p in checkpoints], dt_grid=cfg.dt_grid,
                             episodes=cfg.episodes, seeds=cfg.seeds, episode_length=cfg.episode_length,
@@ -90,8 +84,8 @@ def select(cfg: SelectConfig) -> dict:
     ranked = score(pd.read_csv(paths["episodes_csv"]))
     ranked.to_csv(out / "selection.csv", index=False)
     best = ranked.iloc[0]
-    chosen = cfg.run / "checkpoints" / f"update_{int(best['update']):08d}.pt"
-    link = cfg.run / "checkpoints" / LINK
+    chosen = checkpoints[0].with_name(checkpoint_name(int(best["update"])))
+    link = chosen.with_name(LINK)
     tmp = link.with_name(LINK + ".tmp")
     tmp.unlink(missing_ok=True)
     os.link(chosen, tmp)
