@@ -20,9 +20,10 @@ from pathlib import Path
 
 from evaluate.study.profiles import Profile, Variant
 
-STUDY_VERSION = 1
-"""Bumped when a cell's meaning or the output layout changes: older results folders are refused."""
-STAGES = ("collect", "train", "prediction_error", "closed_loop")
+STUDY_VERSION = 2
+"""Bumped when a cell's meaning or the output layout changes: older results folders are refused
+(2: the closed loop plans with the checkpoint a select cell chose on validation seeds)."""
+STAGES = ("collect", "train", "prediction_error", "select", "closed_loop")
 
 
 @dataclass(frozen=True)
@@ -60,6 +61,8 @@ def config_class(stage: str):
         from tawm_models.config import TrainConfig as cls
     elif stage == "prediction_error":
         from evaluate.prediction_error.cli import PredictionErrorConfig as cls
+    elif stage == "select":
+        from evaluate.closed_loop.select import SelectConfig as cls
     elif stage == "closed_loop":
         from evaluate.closed_loop.cli import ClosedLoopConfig as cls
     else:
@@ -97,6 +100,10 @@ def _call(stage: str, cfg) -> None:
         from evaluate.prediction_error.cli import evaluate, write_outputs
 
         write_outputs(evaluate(cfg), cfg)
+    elif stage == "select":
+        from evaluate.closed_loop.select import select
+
+        select(cfg)
     else:
         from evaluate.closed_loop.cli import run
 
@@ -127,24 +134,30 @@ def run_cell(stage: str, args: list[str], threads: int) -> dict:
 
 # -- the plan ------------------------------------------------------------------------------------
 def plan(profile: Profile, out: Path, data: Path) -> list[Cell]:
-    """Every cell of the profile, dependencies first."""
+    """Every cell of the profile, dependencies first, in the order they are started: the stores and
+    references of every task, then seed by seed, variant by variant (the profile's order), task by
+    task (a long-hold store just before its first variant) — so a study stopped part-way has every
+    task of its first seeds and variants."""
     cells: list[Cell] = []
+    stores: dict[tuple[str, str], Cell] = {}
     for task in profile.tasks:
         store = data / f"{task}.zarr"
         collect = Cell(f"collect/{task}", "collect", ("--task", task, "--out", str(store), *profile.collect_args),
                        runtime=("--resume", "--workers", "1"), out=str(store), facts={"task": task})
         cells.append(collect)
-        stores = {"main": collect}
-        if any(v.store == "long-holds" for v in profile.variants):
-            long = data / f"{task}-long-holds.zarr"
-            stores["long-holds"] = Cell(f"collect/{task}/long-holds", "collect",
-                                        ("--task", task, "--out", str(long), *profile.long_hold_args),
-                                        runtime=("--resume", "--workers", "1"), out=str(long), facts={"task": task})
-            cells.append(stores["long-holds"])
+        stores[task, "main"] = collect
         cells += _baselines(profile, out, task, collect)
-        for seed in profile.seeds:
-            for v in profile.variants:
-                cells += _variant_cells(profile, out, v, task, seed, stores[v.store])
+    for seed in profile.seeds:
+        for v in profile.variants:
+            for task in profile.tasks:
+                if (task, v.store) not in stores:  # the long-hold store, planned just before its first use
+                    long = data / f"{task}-long-holds.zarr"
+                    stores[task, v.store] = Cell(f"collect/{task}/long-holds", "collect",
+                                                 ("--task", task, "--out", str(long), *profile.long_hold_args),
+                                                 runtime=("--resume", "--workers", "1"), out=str(long),
+                                                 facts={"task": task})
+                    cells.append(stores[task, v.store])
+                cells += _variant_cells(profile, out, v, task, seed, stores[task, v.store])
     return cells
 
 
@@ -188,15 +201,19 @@ def _variant_cells(profile: Profile, out: Path, v: Variant, task: str, seed: int
                  deps=(collect.name,), requires=v.requires, out=str(run_dir), facts=facts)
     final, earlier = checkpoints(profile, v)
     cells = [train]
-    planner, deps = ("--models", f"{v.name}={run_dir / 'checkpoints' / f'update_{final:08d}.pt'}"), (train.name,)
     value = next((x for x in profile.variants if x.name == v.value_from), None)
     if v.value_from and value is None:  # the run it plans with is not in this profile: no closed loop
         v = dataclasses.replace(v, closed_loop=False)
-    elif value is not None:  # MTS3 dynamics planning with a TD-MPC2 run's reward, value and policy
-        value_ckpt = out / "runs" / f"{value.name}-{task}-seed{seed}" / "checkpoints" / \
-            f"update_{checkpoints(profile, value)[0]:08d}.pt"
+    chosen, deps = _controller(profile, out, v, task, seed, final)
+    if v.closed_loop and profile.select_args and v.role != "mts3":
+        cells.append(Cell(f"select/{v.name}/{task}/seed{seed}", "select", ("--run", str(run_dir), *profile.select_args),
+                          runtime=("--no-progress", "--threads", "{threads}"), deps=(train.name,), requires=v.requires,
+                          out=str(run_dir / "selection"), facts={**facts, "update": final, "final": True}))
+    planner = ("--models", f"{v.name}={chosen}")
+    if value is not None:  # MTS3 dynamics planning with a TD-MPC2 run's reward, value and policy
+        value_ckpt, value_deps = _controller(profile, out, value, task, seed, checkpoints(profile, value)[0])
         planner = ("--mts3", f"{v.name}={run_dir / 'checkpoints' / f'update_{final:08d}.pt'}", "--mts3-value", str(value_ckpt))
-        deps = (train.name, f"train/{value.name}/{task}/seed{seed}")
+        deps = (train.name, *value_deps)
     updates = [(final, profile.pe_args, True)] + ([(u, profile.curve_pe_args, False) for u in earlier] if v.curve else [])
     for update, pe_args, is_final in updates:
         ckpt = run_dir / "checkpoints" / f"update_{update:08d}.pt"
@@ -213,16 +230,36 @@ def _variant_cells(profile: Profile, out: Path, v: Variant, task: str, seed: int
         protocols = [(p, a) for p, a in profile.closed_loop_args.items() if p == "ours" or keep is None or v.name in keep]
         if not is_final:
             protocols = [("ours", profile.curve_closed_loop_args)]
+        elif v.curve and chosen.name != ckpt.name:  # the selected checkpoint is not the curve's last point
+            protocols.append(("curve", profile.curve_closed_loop_args))
         for protocol, args in protocols:
+            point = not is_final or protocol == "curve"
+            tag = f"/update{update}" if point else ""
+            protocol = "ours" if protocol == "curve" else protocol
             if protocol == "ours" and v.closed_loop_grid:
                 args = (*args, "--dt-grid", *v.closed_loop_grid)
-            cl_out = out / ("closed_loop" if is_final else "curves/closed_loop") / protocol / task / \
+            cl_out = out / ("curves/closed_loop" if point else "closed_loop") / protocol / task / \
                 f"{v.name}-seed{seed}{tag.replace('/', '-')}"
-            models = planner if is_final else ("--models", f"{v.name}={ckpt}")
+            models = ("--models", f"{v.name}={ckpt}") if point else planner
+            # A selected checkpoint's update is not known when the cell is planned: NaN keeps its
+            # episodes off the learning curves (which the update-tagged cells draw).
+            at = update if point or chosen.name == ckpt.name else float("nan")
             cells.append(Cell(f"closed_loop/{protocol}/{v.name}/{task}/seed{seed}{tag}", "closed_loop",
                               (*models, "--tasks", task, "--protocol", protocol,
                                "--controllers", "mppi", *args, "--out", str(cl_out)),
                               runtime=("--no-progress", "--device", "{device}", "--threads", "{threads}"),
-                              deps=deps if is_final else (train.name,), requires=v.requires, out=str(cl_out),
-                              facts={**facts, "update": update, "final": is_final, "protocol": protocol}))
+                              deps=(train.name,) if point else deps, requires=v.requires, out=str(cl_out),
+                              facts={**facts, "update": at, "final": not point, "protocol": protocol}))
     return cells
+
+
+def _controller(profile: Profile, out: Path, v: Variant, task: str, seed: int, final: int) -> tuple[Path, tuple[str, ...]]:
+    """The checkpoint the variant's closed loop plans with and the cells that make it: the one its
+    select cell chose (profile.select_args), or the final one."""
+    ckpts = out / "runs" / f"{v.name}-{task}-seed{seed}" / "checkpoints"
+    train = f"train/{v.name}/{task}/seed{seed}"
+    if profile.select_args and v.role != "mts3":
+        from evaluate.closed_loop.select import LINK
+
+        return ckpts / LINK, (train, f"select/{v.name}/{task}/seed{seed}")
+    return ckpts / f"update_{final:08d}.pt", (train,)

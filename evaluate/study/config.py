@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from tawm_data.units import Seconds
+
 
 @dataclass
 class StudyConfig:
@@ -29,6 +31,10 @@ class StudyConfig:
     """Torch CPU threads per cell (1 suits a shared CPU; 0: torch's default)."""
     publish: Path | None = None
     """Also copy report.md to PUBLISH/results.md and its figures to PUBLISH/results/ (e.g. docs)."""
+    stop_after: Seconds | None = None
+    """Start no cell after this much wall time (e.g. 5400s) and write the report from what finished:
+    running cells finish, queued ones are given back, the rest are reported as not run. Rerunning
+    continues. None: run every cell."""
     list: bool = False
     """Print every cell and its state (done, to run, not available) and exit; runs nothing."""
     progress: bool = True

@@ -92,23 +92,26 @@ class Profile:
     variant trains on it (tawm_models.presets.check_store names this recipe)."""
     paper_protocol_variants: tuple[str, ...] | None = None
     """Variants evaluated with --protocol tawm-paper too (None: every closed-loop variant)."""
+    select_args: tuple[str, ...] = ()
+    """Arguments of python -m evaluate.closed_loop.select (besides --run): each TD-MPC2-style run's
+    controller checkpoint is chosen on validation seeds and the closed loop plans with it (MTS3
+    with its value run's). Empty: the closed loop uses the final checkpoint."""
     cost: str = field(default="", compare=False)
     """Measured or estimated cost on the development machine (README)."""
 
 
 def _variants(mts3: tuple[str, ...], mts3_grid: tuple[str, ...], long_grid: tuple[str, ...],
               long_cl_grid: tuple[str, ...]) -> tuple[Variant, ...]:
-    """The grid of the paper (§5) plus MTS3 (App. D) and the time-consistency options (issue 11)."""
+    """The grid of the paper (§5) plus MTS3 (App. D) and the time-consistency options (issue 11),
+    in the order a study runs them: the comparison every question needs (time-aware Euler against
+    the 25 ms baseline) first, the dearest (the authors' preset-5 configuration) last, so a study
+    stopped part-way has answered as much as its time allowed."""
     return (
         Variant("tawm-euler", ("--model", "tawm", "--arch.integrator", "euler"), "time-aware", curve=True),
-        Variant("tawm-rk4-paper", ("--model", "tawm", "--arch.integrator", "rk4-paper"), "time-aware"),
-        # edm-wang/TAWM as run: control periods 10-500 ms, so it trains on the long-hold store (h = 2.5 ms,
-        # hence its own grids of multiples of 2.5 ms).
-        Variant("tawm-authors", ("--config", "authors"), "time-aware", requires="issue 11: --config authors",
-                store="long-holds", pe_grid=long_grid, closed_loop_grid=long_cl_grid),
-        Variant("fixed-5ms", ("--model", "fixed", "--dt.fixed", "5ms"), "baseline", 5.0),
         Variant("fixed-25ms", ("--model", "fixed", "--dt.fixed", "25ms"), "baseline", 25.0, curve=True),
+        Variant("fixed-5ms", ("--model", "fixed", "--dt.fixed", "5ms"), "baseline", 5.0),
         Variant("fixed-50ms", ("--model", "fixed", "--dt.fixed", "50ms"), "baseline", 50.0),
+        Variant("tawm-rk4-paper", ("--model", "tawm", "--arch.integrator", "rk4-paper"), "time-aware"),
         Variant("mts3", ("--model", "mts3", "--dt.fixed", "2.5ms", *mts3), "mts3", 2.5, value_from="fixed-25ms",
                 pe_grid=mts3_grid),
         # Issue 11's time-consistency options (tawm_models.config.LearnerConfig).
@@ -117,6 +120,10 @@ def _variants(mts3: tuple[str, ...], mts3_grid: tuple[str, ...], long_grid: tupl
                 "time-aware", requires="issue 11: discount per step"),
         Variant("tawm-euler-integrated-reward", ("--model", "tawm", "--learner.reward", "integrated"),
                 "time-aware", requires="issue 11: reward integrated over the held window"),
+        # edm-wang/TAWM as run: control periods 10-500 ms, so it trains on the long-hold store (h = 2.5 ms,
+        # hence its own grids of multiples of 2.5 ms).
+        Variant("tawm-authors", ("--config", "authors"), "time-aware", requires="issue 11: --config authors",
+                store="long-holds", pe_grid=long_grid, closed_loop_grid=long_cl_grid),
     )
 
 
@@ -144,6 +151,7 @@ SMOKE = Profile(
     },
     curve_pe_args=("--dt-grid", "25ms", "--samples", "8", "--horizon", "1"),
     curve_closed_loop_args=("--dt-grid", "25ms", "--episodes", "2", "--episode-length", "0.1s", *_TINY_MPPI),
+    select_args=("--episodes", "1", "--dt-grid", "25ms", "--episode-length", "0.1s"),
 )
 
 _GRID = ("1ms", "2.5ms", "5ms", "10ms", "20ms", "25ms", "30ms", "50ms")
@@ -151,10 +159,16 @@ _GRID = ("1ms", "2.5ms", "5ms", "10ms", "20ms", "25ms", "30ms", "50ms")
 _LONG_GRID = ("2.5ms", "5ms", "10ms", "20ms", "25ms", "30ms", "50ms")
 """The grid without 1 ms, for the long-hold store (h = 2.5 ms)."""
 
-_CPU_MPPI = ("--mppi.iterations", "3", "--mppi.num-samples", "128", "--mppi.num-elites", "32",
-             "--mppi.num-pi-trajs", "12")
-"""MPPI at 1/8 of TD-MPC2's samples × iterations (6 × 512): 0.92 s against 6.9 s per agent step for 10
-batched episodes on this project's shared 2-core machine (measured; see README)."""
+_OFFLINE_MPPI = ("--mppi.prior-coef", "300", "--mppi.prior-mean-traj")
+"""Issue 13's offline planning terms: returns penalised by the distance to the prior's action, and
+the prior's own mean plan always a candidate (tawm_models.planner.MPPIConfig)."""
+_CPU_MPPI = ("--mppi.iterations", "2", "--mppi.num-samples", "128", "--mppi.num-elites", "16",
+             "--mppi.num-pi-trajs", "8", *_OFFLINE_MPPI)
+"""MPPI at 1/12 of TD-MPC2's samples × iterations (6 × 512): the settings the README's closed-loop
+table was measured with (mean success 0.843 over the default tasks at 10-50 ms, seed-0 models)."""
+_SELECT = ("--seeds", "1", "--episodes", "20")
+"""Controller checkpoint chosen by the prior's success on validation seed 1 at 10-50 ms (the
+selection the README's table uses); every closed loop below reports other seeds."""
 
 DEFAULT = Profile(
     name="default",
@@ -170,12 +184,15 @@ DEFAULT = Profile(
     long_hold_args=(*LONG_HOLDS, "--episodes", "40"),
     pe_args=("--dt-grid", *_GRID, "--samples", "256"),
     closed_loop_args={
-        "ours": ("--dt-grid", "5ms", "25ms", "50ms", "--episodes", "10", "--episode-length", "2.5s", *_CPU_MPPI),
-        "tawm-paper": ("--dt-grid", "paper", "--episodes", "10", *_CPU_MPPI),
+        "ours": ("--dt-grid", "5ms", "25ms", "50ms", "--episodes", "20", "--seeds", "2", "--episode-length", "2.5s",
+                 *_CPU_MPPI),
+        "tawm-paper": ("--dt-grid", "paper", "--episodes", "10", "--seeds", "2", *_CPU_MPPI),
     },
     curve_pe_args=("--dt-grid", "5ms", "25ms", "50ms", "--samples", "256"),
-    curve_closed_loop_args=("--dt-grid", "25ms", "--episodes", "10", "--episode-length", "2.5s", *_CPU_MPPI),
+    curve_closed_loop_args=("--dt-grid", "25ms", "--episodes", "10", "--seeds", "2", "--episode-length", "2.5s",
+                            *_CPU_MPPI),
     paper_protocol_variants=("tawm-euler", "tawm-rk4-paper", "tawm-authors", "fixed-25ms"),
+    select_args=_SELECT,
 )
 
 PAPER = Profile(
@@ -190,11 +207,13 @@ PAPER = Profile(
     long_hold_args=(*LONG_HOLDS, "--episodes", "200"),
     pe_args=("--dt-grid", *_GRID, "--samples", "1024"),
     closed_loop_args={
-        "ours": ("--dt-grid", *_GRID, "--episodes", "10", "--episode-length", "2.5s"),
-        "tawm-paper": ("--dt-grid", "paper", "--episodes", "10"),
+        "ours": ("--dt-grid", *_GRID, "--episodes", "10", "--seeds", "2", "--episode-length", "2.5s", *_OFFLINE_MPPI),
+        "tawm-paper": ("--dt-grid", "paper", "--episodes", "10", "--seeds", "2", *_OFFLINE_MPPI),
     },
     curve_pe_args=("--dt-grid", "5ms", "25ms", "50ms", "--samples", "512"),
-    curve_closed_loop_args=("--dt-grid", "25ms", "--episodes", "10", "--episode-length", "2.5s"),
+    curve_closed_loop_args=("--dt-grid", "25ms", "--episodes", "10", "--seeds", "2", "--episode-length", "2.5s",
+                            *_OFFLINE_MPPI),
+    select_args=_SELECT,
 )
 
 PROFILES = {p.name: p for p in (SMOKE, DEFAULT, PAPER)}

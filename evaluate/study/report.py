@@ -92,6 +92,7 @@ def render(profile: Profile, t: dict[str, pd.DataFrame], missing: dict[str, list
                                                                                     "ci_low", "ci_high", "n_seeds"]), ""]
     lines += _paper_section(profile, t["paper"], missing["paper"])
     lines += _time_consistency(profile, ours, err, missing["time_consistency"])
+    lines += _selection_section(t.get("selection", pd.DataFrame()))
     lines += _cells_section(t["cells"])
     return "\n".join(lines)
 
@@ -132,7 +133,24 @@ def _cells_section(cells: pd.DataFrame) -> list[str]:
     bad = cells[cells.status.isin(["failed", "skipped", "unavailable"])] if len(cells) else cells
     if len(bad):
         lines += [bad[["cell", "status", "error"]].to_markdown(index=False), ""]
+    idle = cells[cells.status.isin(["not run", "todo"])] if len(cells) else cells
+    if len(idle):  # a study stopped part-way (--stop-after): every cell it did not run, by name
+        lines += [f"<details><summary>{len(idle)} cells not run (the invocation stopped before them; rerunning "
+                  "continues)</summary>", "", *[f"- `{n}`" for n in idle.cell], "", "</details>", ""]
     return lines
+
+
+def _selection_section(selection: pd.DataFrame) -> list[str]:
+    if selection.empty:
+        return []
+    chosen = selection[selection.chosen]
+    return ["## Controller checkpoints", "",
+            "Each run's closed loop (protocol ours and tawm-paper) plans with the checkpoint whose policy prior "
+            "succeeded most often on the validation seeds (`python -m evaluate.closed_loop.select`; online "
+            "selection: it runs the simulator, on seeds the closed-loop tables do not use). The learning curves "
+            "score every checkpoint instead. Every checkpoint's validation success: `tables/selection.csv`.", "",
+            chosen[["variant", "task", "seed", "update", "success", "ci_low", "ci_high", "episodes"]]
+            .round(3).to_markdown(index=False), ""]
 
 
 def missing_cells(cells: list[Cell], status: dict[str, dict], profile: Profile) -> dict[str, list[str]]:
@@ -156,7 +174,7 @@ def build_tables(cells: list[Cell], status: dict[str, dict], profile: Profile) -
     pe, episodes = tables.prediction_rows(cells, status), tables.episode_rows(cells, status)
     success = tables.success(episodes)
     return {"cells": tables.cell_table(cells, status), "prediction_error": pe, "episodes": episodes,
-            "validation": tables.validation_rows(cells, status),
+            "validation": tables.validation_rows(cells, status), "selection": tables.selection_rows(cells, status),
             "one_step_error": tables.over_seeds(tables.one_step_error(pe)), "success": success,
             "learning_curves": tables.learning_curves(pe, episodes, profile.reference_dt_ms),
             "paper": paper_table(success, profile)}

@@ -89,26 +89,39 @@ def _args(cell: Cell, cfg: StudyConfig) -> list[str]:
 
 def execute(cells: list[Cell], cfg: StudyConfig, cells_dir: Path, status: dict[str, dict]) -> int:
     """Run every cell whose status is not terminal once its dependencies are done; returns how
-    many ran. A failed cell's dependents are skipped with the failed cells named."""
+    many ran. A failed cell's dependents are skipped with the failed cells named; past
+    ``cfg.stop_after`` nothing more starts and what did not run is marked ``not run``."""
     from tawm_data.executors import executor
 
     todo = [c for c in cells if status[c.name]["status"] not in TERMINAL]
     window = max(2 * cfg.workers, 1)
-    ran = 0
+    ran, start, stopped = 0, time.perf_counter(), False
+
+    def past() -> bool:
+        return cfg.stop_after is not None and time.perf_counter() - start >= cfg.stop_after
+
     with executor(cfg.scheduler, cfg.workers) as pool, \
             tqdm(total=len(todo), unit="cell", desc=f"study {cfg.profile}", disable=not cfg.progress) as bar:
         pending: dict[Future, Cell] = {}
         while todo or pending:
-            for c in list(todo):
+            if not stopped and past():
+                stopped = True
+                for fut in [f for f in pending if f.cancel()]:  # queued, not started: give it back
+                    todo.append(pending.pop(fut))
+            for c in [] if stopped else list(todo):
                 blocked = [d for d in c.deps if status[d]["status"] in ("failed", "skipped", "unavailable")]
                 if blocked:
                     status[c.name] = {"status": "skipped", "error": "needs " + ", ".join(blocked)}
                     todo.remove(c)
                     bar.update(1)
                 elif len(pending) < window and all(status[d]["status"] in ("done", "reused") for d in c.deps):
+                    if past():  # the in-process executor runs a cell inside submit
+                        break
                     todo.remove(c)
                     pending[pool.submit(run_cell, c.stage, _args(c, cfg), cfg.threads)] = c
             if not pending:
+                if stopped:
+                    break
                 continue
             finished, _ = wait(list(pending), return_when=FIRST_COMPLETED)
             for fut in finished:
@@ -117,6 +130,8 @@ def execute(cells: list[Cell], cfg: StudyConfig, cells_dir: Path, status: dict[s
                 ran += 1
                 bar.update(1)
                 bar.set_postfix_str(f"{cell.name} {status[cell.name]['status']}")
+    for c in todo:
+        status[c.name] = {"status": "not run", "error": f"--stop-after {cfg.stop_after:g}s reached; rerun to continue"}
     return ran
 
 

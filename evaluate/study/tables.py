@@ -73,6 +73,19 @@ def validation_rows(cells: list[Cell], status: dict[str, dict]) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 
 
+def selection_rows(cells: list[Cell], status: dict[str, dict]) -> pd.DataFrame:
+    """Every finished select cell's validation success per checkpoint; ``chosen`` marks the one
+    its closed loop plans with (selection.csv lists it first)."""
+    frames = []
+    for c in _finished(cells, status, "select"):
+        path = Path(c.out) / "selection.csv"
+        if path.exists():
+            df = pd.read_csv(path)
+            frames.append(df.assign(variant=c.facts["variant"], role=c.facts["role"], task=c.facts["task"],
+                                    seed=c.facts["seed"], chosen=np.arange(len(df)) == 0))
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=["chosen"])
+
+
 # -- aggregation ---------------------------------------------------------------------------------
 def t_interval(values: np.ndarray) -> tuple[float, float, float]:
     values = np.asarray(values, float)

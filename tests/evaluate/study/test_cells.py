@@ -47,8 +47,37 @@ def test_a_cell_whose_arguments_do_not_parse_fails_with_the_parsers_message():
 def test_mts3_plans_with_its_value_run_or_not_at_all():
     cells = {c.name: c for c in plan(SMOKE, Path("o"), Path("d"))}
     mts3 = cells["closed_loop/ours/mts3/lever-pull-v3/seed0"]
-    assert mts3.deps == ("train/mts3/lever-pull-v3/seed0", "train/fixed-25ms/lever-pull-v3/seed0")
-    assert "--mts3-value" in mts3.argv
+    assert mts3.deps == ("train/mts3/lever-pull-v3/seed0", "train/fixed-25ms/lever-pull-v3/seed0",
+                         "select/fixed-25ms/lever-pull-v3/seed0")
+    value = mts3.argv[mts3.argv.index("--mts3-value") + 1]
+    assert value.endswith("fixed-25ms-lever-pull-v3-seed0/checkpoints/best_closed_loop.pt")
+    assert "select/mts3/lever-pull-v3/seed0" not in cells  # MTS3 has no policy prior of its own to select
     alone = dataclasses.replace(SMOKE, variants=tuple(v for v in SMOKE.variants if v.name == "mts3"))
     names = [c.name for c in plan(alone, Path("o"), Path("d"))]
     assert "prediction_error/mts3/lever-pull-v3/seed0" in names and not any("closed_loop/ours/mts3" in n for n in names)
+
+
+def test_the_closed_loop_plans_with_the_selected_checkpoint_and_the_curve_keeps_the_final_one():
+    cells = {c.name: c for c in plan(SMOKE, Path("o"), Path("d"))}
+    sel = cells["select/tawm-euler/lever-pull-v3/seed0"]
+    assert sel.stage == "select" and sel.argv[:2] == ("--run", str(Path("o/runs/tawm-euler-lever-pull-v3-seed0")))
+    for protocol in ("ours", "tawm-paper"):
+        cl = cells[f"closed_loop/{protocol}/tawm-euler/lever-pull-v3/seed0"]
+        assert cl.deps == ("train/tawm-euler/lever-pull-v3/seed0", sel.name)
+        assert cl.argv[1].endswith("checkpoints/best_closed_loop.pt")
+        assert cl.facts["final"] and cl.facts["update"] != cl.facts["update"]  # NaN: off the learning curves
+    last = cells["closed_loop/ours/tawm-euler/lever-pull-v3/seed0/update4"]  # the curve's last point
+    assert last.argv[1].endswith("update_00000004.pt") and not last.facts["final"] and last.facts["update"] == 4
+    unselected = dataclasses.replace(SMOKE, select_args=())
+    names = {c.name: c for c in plan(unselected, Path("o"), Path("d"))}
+    assert not any(n.startswith("select/") for n in names)
+    assert names["closed_loop/ours/tawm-euler/lever-pull-v3/seed0"].argv[1].endswith("update_00000004.pt")
+    assert "closed_loop/ours/tawm-euler/lever-pull-v3/seed0/update4" not in names
+
+
+def test_cells_are_planned_seed_by_seed_then_variant_by_variant_then_task_by_task():
+    profile = dataclasses.replace(PROFILES["default"])
+    trains = [c.facts for c in plan(profile, Path("o"), Path("d")) if c.stage == "train"]
+    order = [(f["seed"], [v.name for v in profile.variants].index(f["variant"]), profile.tasks.index(f["task"]))
+             for f in trains]
+    assert order == sorted(order) and trains[0]["variant"] == "tawm-euler" and trains[3]["variant"] == "fixed-25ms"

@@ -46,7 +46,7 @@ def test_every_stage_runs_and_the_report_answers_from_its_tables(study):
     assert {states[n] for n in gated} == {"unavailable"}
     assert all(states[n] == "done" for n in states if n not in bad | gated), states
     stages = {n.split("/")[0] for n, s in states.items() if s == "done"}
-    assert stages == {"collect", "train", "prediction_error", "closed_loop"}
+    assert stages == {"collect", "train", "prediction_error", "select", "closed_loop"}
     assert any("/update2" in n and states[n] == "done" for n in states)  # learning-curve cells
     out = cfg.out_path()
     report = (out / "report.md").read_text()
@@ -58,7 +58,10 @@ def test_every_stage_runs_and_the_report_answers_from_its_tables(study):
     for fig in ("error_vs_dt", "success_vs_dt", "learning_curves"):
         assert (out / "figures" / f"{fig}.png").stat().st_size > 0
     prov = json.loads((out / "provenance.json").read_text())
-    assert prov["study_version"] == 1 and "git_commit" in prov
+    assert prov["study_version"] == 2 and "git_commit" in prov
+    chosen = pd.read_parquet(out / "tables" / "selection.parquet").query("chosen")
+    assert set(chosen.variant) == {"tawm-euler", "fixed-25ms"} and set(chosen["update"]) <= {2, 4}
+    assert "## Controller checkpoints" in report
     curves = pd.read_parquet(out / "tables" / "learning_curves.parquet")
     assert set(curves.variant) == {"tawm-euler", "fixed-25ms"} and set(curves["update"]) == {2, 4}
 
@@ -92,6 +95,17 @@ def test_a_rerun_runs_nothing_that_finished(study, monkeypatch):
     clean = runner.run(cfg, _profile(bad=False))
     assert clean["executed"] == 0 and calls == []
     assert {s["status"] for s in clean["status"].values()} == {"reused", "unavailable"}
+
+
+def test_stop_after_starts_nothing_more_and_names_what_did_not_run(tmp_path):
+    cfg = StudyConfig(profile="smoke", out=tmp_path / "out", data=tmp_path / "data", device="cpu", progress=False,
+                      stop_after=0.0)
+    res = runner.run(cfg, _profile(bad=False))
+    states = _states(res)
+    assert res["executed"] == 0 and set(states.values()) == {"not run", "unavailable"}
+    report = (cfg.out_path() / "report.md").read_text()
+    assert "cells not run" in report and "- `train/tawm-euler/lever-pull-v3/seed0`" in report
+    assert "Not answered" in report
 
 
 def test_list_shows_states_and_runs_nothing(study, capsys, monkeypatch):
