@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from evaluate.study.profiles import Profile, Variant
+from tawm_models.checkpoint import checkpoint_name
 
 STUDY_VERSION = 2
 """Bumped when a cell's meaning or the output layout changes: older results folders are refused
@@ -201,6 +202,7 @@ def _variant_cells(profile: Profile, out: Path, v: Variant, task: str, seed: int
                  deps=(collect.name,), requires=v.requires, out=str(run_dir), facts=facts)
     final, earlier = checkpoints(profile, v)
     cells = [train]
+    best = run_dir / "checkpoints" / "best.pt"  # the trainer's pick by held-out loss (docs/design.md §6)
     value = next((x for x in profile.variants if x.name == v.value_from), None)
     if v.value_from and value is None:  # the run it plans with is not in this profile: no closed loop
         v = dataclasses.replace(v, closed_loop=False)
@@ -212,45 +214,45 @@ def _variant_cells(profile: Profile, out: Path, v: Variant, task: str, seed: int
     planner = ("--models", f"{v.name}={chosen}")
     if value is not None:  # MTS3 dynamics planning with a TD-MPC2 run's reward, value and policy
         value_ckpt, value_deps = _controller(profile, out, value, task, seed, checkpoints(profile, value)[0])
-        planner = ("--mts3", f"{v.name}={run_dir / 'checkpoints' / f'update_{final:08d}.pt'}", "--mts3-value", str(value_ckpt))
+        planner = ("--mts3", f"{v.name}={best}", "--mts3-value", str(value_ckpt))
         deps = (train.name, *value_deps)
-    updates = [(final, profile.pe_args, True)] + ([(u, profile.curve_pe_args, False) for u in earlier] if v.curve else [])
-    for update, pe_args, is_final in updates:
-        ckpt = run_dir / "checkpoints" / f"update_{update:08d}.pt"
-        tag = "" if is_final else f"/update{update}"
-        pe_out = out / ("prediction_error" if is_final else "curves/prediction_error") / task / f"{v.name}-seed{seed}{tag.replace('/', '-')}"
-        grid = ("--dt-grid", *v.pe_grid) if v.pe_grid and is_final else ()
-        cells.append(Cell(f"prediction_error/{v.name}/{task}/seed{seed}{tag}", "prediction_error",
-                          ("--store", str(store), "--models", str(ckpt), "--references", *pe_args, *grid,
-                           "--out", str(pe_out)), runtime=("--device", "{device}"), deps=(train.name,),
-                          requires=v.requires, out=str(pe_out), facts={**facts, "update": update, "final": is_final}))
-        if not v.closed_loop:
-            continue
+    nan = float("nan")  # a chosen checkpoint's update is not known when the cell is planned
+    grid = ("--dt-grid", *v.pe_grid) if v.pe_grid else ()
+    cells.append(_prediction(profile, out, v, task, seed, store, train, best, (*profile.pe_args, *grid), "", facts, nan))
+    if v.closed_loop:
         keep = profile.paper_protocol_variants
-        protocols = [(p, a) for p, a in profile.closed_loop_args.items() if p == "ours" or keep is None or v.name in keep]
-        if not is_final:
-            protocols = [("ours", profile.curve_closed_loop_args)]
-        elif v.curve and chosen.name != ckpt.name:  # the selected checkpoint is not the curve's last point
-            protocols.append(("curve", profile.curve_closed_loop_args))
-        for protocol, args in protocols:
-            point = not is_final or protocol == "curve"
-            tag = f"/update{update}" if point else ""
-            protocol = "ours" if protocol == "curve" else protocol
-            if protocol == "ours" and v.closed_loop_grid:
-                args = (*args, "--dt-grid", *v.closed_loop_grid)
-            cl_out = out / ("curves/closed_loop" if point else "closed_loop") / protocol / task / \
-                f"{v.name}-seed{seed}{tag.replace('/', '-')}"
-            models = ("--models", f"{v.name}={ckpt}") if point else planner
-            # A selected checkpoint's update is not known when the cell is planned: NaN keeps its
-            # episodes off the learning curves (which the update-tagged cells draw).
-            at = update if point or chosen.name == ckpt.name else float("nan")
-            cells.append(Cell(f"closed_loop/{protocol}/{v.name}/{task}/seed{seed}{tag}", "closed_loop",
-                              (*models, "--tasks", task, "--protocol", protocol,
-                               "--controllers", "mppi", *args, "--out", str(cl_out)),
-                              runtime=("--no-progress", "--device", "{device}", "--threads", "{threads}"),
-                              deps=(train.name,) if point else deps, requires=v.requires, out=str(cl_out),
-                              facts={**facts, "update": at, "final": not point, "protocol": protocol}))
+        for protocol, args in profile.closed_loop_args.items():
+            if protocol == "ours" or keep is None or v.name in keep:
+                cells.append(_closed_loop(profile, out, v, task, seed, protocol, args, planner, deps, "", facts, nan))
+    for update in [*earlier, final] if v.curve else []:  # learning curves: every checkpoint
+        ckpt, tag = run_dir / "checkpoints" / checkpoint_name(update), f"/update{update}"
+        cells.append(_prediction(profile, out, v, task, seed, store, train, ckpt, profile.curve_pe_args, tag, facts, update))
+        if v.closed_loop:
+            cells.append(_closed_loop(profile, out, v, task, seed, "ours", profile.curve_closed_loop_args,
+                                      ("--models", f"{v.name}={ckpt}"), (train.name,), tag, facts, update))
     return cells
+
+
+def _prediction(profile: Profile, out: Path, v: Variant, task: str, seed: int, store: str, train: Cell, ckpt: Path,
+                args: tuple[str, ...], tag: str, facts: dict, update: float) -> Cell:
+    """Held-out prediction error of one checkpoint (``tag`` empty: the run's answer; else a curve point)."""
+    where = out / ("curves/prediction_error" if tag else "prediction_error") / task / f"{v.name}-seed{seed}{tag.replace('/', '-')}"
+    return Cell(f"prediction_error/{v.name}/{task}/seed{seed}{tag}", "prediction_error",
+                ("--store", store, "--models", str(ckpt), "--references", *args, "--out", str(where)),
+                runtime=("--device", "{device}"), deps=(train.name,), requires=v.requires, out=str(where),
+                facts={**facts, "update": update, "final": not tag})
+
+
+def _closed_loop(profile: Profile, out: Path, v: Variant, task: str, seed: int, protocol: str, args: tuple[str, ...],
+                 models: tuple[str, ...], deps: tuple[str, ...], tag: str, facts: dict, update: float) -> Cell:
+    """MPPI in the closed loop with ``models`` (``tag`` empty: the run's answer; else a curve point)."""
+    if protocol == "ours" and v.closed_loop_grid and not tag:
+        args = (*args, "--dt-grid", *v.closed_loop_grid)
+    where = out / ("curves/closed_loop" if tag else "closed_loop") / protocol / task / f"{v.name}-seed{seed}{tag.replace('/', '-')}"
+    return Cell(f"closed_loop/{protocol}/{v.name}/{task}/seed{seed}{tag}", "closed_loop",
+                (*models, "--tasks", task, "--protocol", protocol, "--controllers", "mppi", *args, "--out", str(where)),
+                runtime=("--no-progress", "--device", "{device}", "--threads", "{threads}"), deps=deps,
+                requires=v.requires, out=str(where), facts={**facts, "update": update, "final": not tag, "protocol": protocol})
 
 
 def _controller(profile: Profile, out: Path, v: Variant, task: str, seed: int, final: int) -> tuple[Path, tuple[str, ...]]:
@@ -262,4 +264,4 @@ def _controller(profile: Profile, out: Path, v: Variant, task: str, seed: int, f
         from evaluate.closed_loop.select import LINK
 
         return ckpts / LINK, (train, f"select/{v.name}/{task}/seed{seed}")
-    return ckpts / f"update_{final:08d}.pt", (train,)
+    return ckpts / checkpoint_name(final), (train,)

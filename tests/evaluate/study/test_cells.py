@@ -57,7 +57,7 @@ def test_mts3_plans_with_its_value_run_or_not_at_all():
     assert "prediction_error/mts3/lever-pull-v3/seed0" in names and not any("closed_loop/ours/mts3" in n for n in names)
 
 
-def test_the_closed_loop_plans_with_the_selected_checkpoint_and_the_curve_keeps_the_final_one():
+def test_the_answers_use_the_selected_checkpoints_and_the_curves_every_saved_one():
     cells = {c.name: c for c in plan(SMOKE, Path("o"), Path("d"))}
     sel = cells["select/tawm-euler/lever-pull-v3/seed0"]
     assert sel.stage == "select" and sel.argv[:2] == ("--run", str(Path("o/runs/tawm-euler-lever-pull-v3-seed0")))
@@ -66,13 +66,17 @@ def test_the_closed_loop_plans_with_the_selected_checkpoint_and_the_curve_keeps_
         assert cl.deps == ("train/tawm-euler/lever-pull-v3/seed0", sel.name)
         assert cl.argv[1].endswith("checkpoints/best_closed_loop.pt")
         assert cl.facts["final"] and cl.facts["update"] != cl.facts["update"]  # NaN: off the learning curves
-    last = cells["closed_loop/ours/tawm-euler/lever-pull-v3/seed0/update4"]  # the curve's last point
-    assert last.argv[1].endswith("update_00000004.pt") and not last.facts["final"] and last.facts["update"] == 4
+    pe = cells["prediction_error/tawm-euler/lever-pull-v3/seed0"]
+    assert pe.argv[pe.argv.index("--models") + 1].endswith("checkpoints/best.pt")  # held-out loss picks the predictor
+    for update in (2, 4):  # every saved checkpoint, the last included, is a curve point
+        for stage in ("prediction_error", "closed_loop/ours"):
+            point = cells[f"{stage}/tawm-euler/lever-pull-v3/seed0/update{update}"]
+            assert f"update_{update:08d}.pt" in " ".join(point.argv) and not point.facts["final"]
+            assert point.facts["update"] == update
     unselected = dataclasses.replace(SMOKE, select_args=())
     names = {c.name: c for c in plan(unselected, Path("o"), Path("d"))}
     assert not any(n.startswith("select/") for n in names)
     assert names["closed_loop/ours/tawm-euler/lever-pull-v3/seed0"].argv[1].endswith("update_00000004.pt")
-    assert "closed_loop/ours/tawm-euler/lever-pull-v3/seed0/update4" not in names
 
 
 def test_cells_are_planned_seed_by_seed_then_variant_by_variant_then_task_by_task():
