@@ -43,13 +43,14 @@ def success_vs_dt(success: pd.DataFrame, paper: pd.DataFrame, path: Path) -> Pat
     for ax, protocol in zip(axes, ("ours", "tawm-paper"), strict=True):
         sel = success[success.protocol == protocol] if len(success) else success
         if len(sel):
-            _lines(ax, sel, "success at the last step")
+            _lines(ax, sel, "success at any step")
         if protocol == "tawm-paper" and len(paper):
             for model, g in paper.groupby("model"):
                 ax.plot(g.paper_dt_ms, g.authors, ls="--", color="grey", alpha=0.7)
                 ax.annotate(f"authors: {model}", (g.paper_dt_ms.iloc[-1], g.authors.iloc[-1]), fontsize=6, color="grey")
         ax.set_xlabel("the paper's Δt (ms; agent step 10·Δt)" if protocol == "tawm-paper" else "control period Δt (ms)")
-        ax.set_title(f"protocol {protocol}")
+        ax.set_title(f"protocol {protocol}" + (" (grey: the authors' logs, success at the last step)"
+                                                 if protocol == "tawm-paper" else ""), fontsize=9)
         _legend(ax)
     return save(fig, path)
 
@@ -57,7 +58,7 @@ def success_vs_dt(success: pd.DataFrame, paper: pd.DataFrame, path: Path) -> Pat
 def learning_curves(curves: pd.DataFrame, path: Path) -> Path:
     fig, axes = plt.subplots(1, 2, figsize=(12, 4))
     for ax, (metric, label) in zip(axes, (("one_step_error", "held-out one-step error"),
-                                          ("success_final", "success at the last step")), strict=True):
+                                          ("success_any", "success at any step")), strict=True):
         sel = curves[curves.metric == metric] if len(curves) else curves
         for variant, g in sel.groupby("variant"):
             g = g.sort_values("update")

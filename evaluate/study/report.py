@@ -30,21 +30,27 @@ def _ours(success: pd.DataFrame, protocol: str) -> pd.DataFrame:
     return tables.best_mode(sel, lower_is_better=False)
 
 
-def paper_table(success: pd.DataFrame, profile: Profile) -> pd.DataFrame:
-    """Our tawm-paper success beside the authors' logs (evaluate.closed_loop.report.PAPER_REFERENCE)."""
+def paper_table(final: pd.DataFrame, profile: Profile, any_step: pd.DataFrame | None = None) -> pd.DataFrame:
+    """Our tawm-paper success at the last step (their metric; ``final``) beside the authors' logs
+    (evaluate.closed_loop.report.PAPER_REFERENCE), and ours at any step (``any_step``) beside it."""
     from evaluate.closed_loop.report import PAPER_REFERENCE
 
     names = {"baseline": profile.reference_baseline, "RK4": profile.rk4, "Euler": profile.primary}
-    ours = _ours(success, "tawm-paper")
+    ours, anyw = _ours(final, "tawm-paper"), _ours(any_step if any_step is not None else final.iloc[:0], "tawm-paper")
+
+    def cell(table: pd.DataFrame, variant: str, dt: float):
+        mine = table[(table.variant == variant) & np.isclose(table.dt_ms.astype(float), dt)] if len(table) else table
+        return mine.iloc[0] if len(mine) else None
+
     rows = []
     for label, ref in PAPER_REFERENCE.items():
         variant = next(v for k, v in names.items() if k in label)
         for dt, theirs in ref.items():
-            mine = ours[(ours.variant == variant) & np.isclose(ours.dt_ms.astype(float), dt)] if len(ours) else ours
-            r = mine.iloc[0] if len(mine) else None
+            r, a = cell(ours, variant, dt), cell(anyw, variant, dt)
             rows.append({"model": variant, "paper_dt_ms": dt, "authors": theirs,
                          "ours": np.nan if r is None else r.value, "ci_low": np.nan if r is None else r.ci_low,
-                         "ci_high": np.nan if r is None else r.ci_high, "n": 0 if r is None else int(r.n)})
+                         "ci_high": np.nan if r is None else r.ci_high, "n": 0 if r is None else int(r.n),
+                         "ours_any_step": np.nan if a is None else a.value})
     return pd.DataFrame(rows)
 
 
@@ -71,22 +77,22 @@ def render(profile: Profile, t: dict[str, pd.DataFrame], missing: dict[str, list
     cols = ["variant", "mode", "dt_ms", "value", "ci_low", "ci_high", "n_seeds", "n_tasks"]
     lines = [f"# Study `{profile.name}`: the paper's three questions", "", header, "",
              f"## 1. {QUESTIONS['q1']}", "",
-             "- " + _missing(answers.q1(ours, p, b, ref, True, "success"), missing["control"]),
+             "- " + _missing(answers.q1(ours, p, b, ref, True, "success at any step"), missing["control"]),
              "- " + _missing(answers.q1(err, p, b, ref, False, "one-step prediction error"), missing["prediction"]), "",
              "Rests on `tables/success.csv` (protocol ours; figure `figures/success_vs_dt.png`) and "
              "`tables/one_step_error.csv` (figure `figures/error_vs_dt.png`).", "",
              "![success against Δt](figures/success_vs_dt.png)", "", "![error against Δt](figures/error_vs_dt.png)", "",
              f"## 2. {QUESTIONS['q2']}", "",
-             "- " + _missing(answers.q2(ours, p, baselines, True, "success"), missing["control"]),
+             "- " + _missing(answers.q2(ours, p, baselines, True, "success at any step"), missing["control"]),
              "- " + _missing(answers.q2(err, p, baselines, False, "one-step prediction error"), missing["prediction"]), "",
-             "### Success at the last step, protocol ours (95 % CI over seeds and episodes)", "", _md(ours, [*cols, "n"]), "",
+             "### Success at any step, protocol ours (95 % CI over seeds and episodes)", "", _md(ours, [*cols, "n"]), "",
              "### One-step held-out prediction error (95 % CI over seeds; one seed: over test episodes)", "",
              _md(err, cols), "",
              f"## 3. {QUESTIONS['q3']}", "",
              "- " + _missing(answers.q3(t["learning_curves"], p, b, "one_step_error", batch, False,
                                         f"held-out one-step error at {ref:g} ms"), missing["curves"]),
-             "- " + _missing(answers.q3(t["learning_curves"], p, b, "success_final", batch, True,
-                                        f"success at {ref:g} ms"), missing["curves"]), "",
+             "- " + _missing(answers.q3(t["learning_curves"], p, b, tables.HEADLINE, batch, True,
+                                        f"success at any step at {ref:g} ms"), missing["curves"]), "",
              "Rests on `tables/learning_curves.csv` (figure `figures/learning_curves.png`; held-out losses per "
              "update in `tables/validation.csv`).", "", "![learning curves](figures/learning_curves.png)", "", _md(t["learning_curves"], ["variant", "metric", "update", "value",
                                                                                     "ci_low", "ci_high", "n_seeds"]), ""]
@@ -101,7 +107,8 @@ def _paper_section(profile: Profile, paper: pd.DataFrame, missing: list[str]) ->
     ours = {m: dict(zip(g.paper_dt_ms, g.ours, strict=True)) for m, g in paper.dropna(subset=["ours"]).groupby("model")}
     theirs = {m: dict(zip(g.paper_dt_ms, g.authors, strict=True)) for m, g in paper.groupby("model")}
     line = answers.paper_sentence(ours, theirs, profile.primary, profile.reference_baseline)
-    long = paper.melt(id_vars=["model", "paper_dt_ms"], value_vars=["authors", "ours"], var_name="source")
+    value_vars = ["authors", "ours", *(["ours_any_step"] if "ours_any_step" in paper else [])]
+    long = paper.melt(id_vars=["model", "paper_dt_ms"], value_vars=value_vars, var_name="source")
     wide = long.pivot_table(index=["model", "source"], columns="paper_dt_ms", values="value", aggfunc="first",
                             dropna=False).round(3)
     wide.columns = [f"{c:g} ms" for c in wide.columns]
@@ -109,7 +116,9 @@ def _paper_section(profile: Profile, paper: pd.DataFrame, missing: list[str]) ->
             "Their numbers: mean success at the last of 100 agent steps over their 9 tasks, 10 episodes × 3 seeds "
             "per task and Δt, unseeded random layouts, Meta-World v2 on MuJoCo 2.1, trained online. Ours: the "
             "same stepping (docs/design.md §7) on Meta-World v3 / MuJoCo 3.3, trained offline, on this profile's "
-            f"{len(profile.tasks)} task(s) — so compare trends and rankings across Δt, not single cells.", "",
+            f"{len(profile.tasks)} task(s) — so compare trends and rankings across Δt, not single cells. `ours` is "
+            "their metric (success at the last step); `ours_any_step` is the study's (the scripted expert's "
+            "last-step success is near 0 on lever-pull here: `closed_loop/tawm-paper/*/references`).", "",
             "- " + _missing(line, missing), "", wide.to_markdown() if len(wide) else "(no rows)", "",
             "Per-cell intervals: `tables/paper_comparison.csv`.", ""]
 
@@ -172,12 +181,12 @@ def missing_cells(cells: list[Cell], status: dict[str, dict], profile: Profile) 
 
 def build_tables(cells: list[Cell], status: dict[str, dict], profile: Profile) -> dict[str, pd.DataFrame]:
     pe, episodes = tables.prediction_rows(cells, status), tables.episode_rows(cells, status)
-    success = tables.success(episodes)
+    success = tables.success(episodes)  # at any step (tables.HEADLINE)
     return {"cells": tables.cell_table(cells, status), "prediction_error": pe, "episodes": episodes,
             "validation": tables.validation_rows(cells, status), "selection": tables.selection_rows(cells, status),
             "one_step_error": tables.over_seeds(tables.one_step_error(pe)), "success": success,
             "learning_curves": tables.learning_curves(pe, episodes, profile.reference_dt_ms),
-            "paper": paper_table(success, profile)}
+            "paper": paper_table(tables.success(episodes, "success_final"), profile, success)}
 
 
 def write_report(out: Path, profile: Profile, cells: list[Cell], status: dict[str, dict], cfg, wall_s: float) -> dict:
@@ -199,16 +208,30 @@ def write_report(out: Path, profile: Profile, cells: list[Cell], status: dict[st
     import torch
 
     gpu = torch.cuda.get_device_name(0) if torch.cuda.is_available() else "no GPU"
-    ran = sum(s.get("wall_s", 0) or 0 for s in status.values() if s["status"] in ("done", "reused"))
+    finished = [s for s in status.values() if s["status"] in ("done", "reused")]
+    ran = sum(s.get("wall_s", 0) or 0 for s in finished)
     header = (f"Profile: {profile.description}. {len(profile.tasks)} task(s), seeds {list(profile.seeds)}. "
               f"Commit {provenance.git_commit()}; written {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; "
-              f"this invocation {wall_s:.0f} s, all finished cells {ran:.0f} s of cell time. Machine: "
+              f"this invocation {wall_s:.0f} s, all finished cells {ran:.0f} s of cell time{_span(finished)}. Machine: "
               f"{platform.platform()}, {os.cpu_count()} CPU cores, {gpu}; {cfg.workers} worker(s) × {cfg.threads} thread(s).")
     report = out / "report.md"
     report.write_text(render(profile, t, missing_cells(cells, status, profile), header))
     write_provenance(out / "provenance.json", cfg, study_version=STUDY_VERSION, profile=profile,
                      cells={c.name: {"digest": c.digest, "status": status[c.name]["status"]} for c in cells})
     return {"report": report, "tables": out / "tables", "figures": out / "figures"}
+
+
+def _span(finished: list[dict]) -> str:
+    """When the finished cells ran (over every invocation), from their markers' finish times."""
+    import datetime as dt
+
+    ends = [(dt.datetime.strptime(s["finished"], "%Y-%m-%dT%H:%M:%SZ"), s.get("wall_s") or 0.0)
+            for s in finished if s.get("finished")]
+    if not ends:
+        return ""
+    first = min(end - dt.timedelta(seconds=wall) for end, wall in ends)
+    last = max(end for end, _ in ends)
+    return f", between {first:%Y-%m-%d %H:%M} and {last:%Y-%m-%d %H:%M} UTC ({(last - first).total_seconds() / 3600:.2f} h wall)"
 
 
 def publish(out: Path, target: Path) -> Path:

@@ -120,9 +120,15 @@ def over_seeds(df: pd.DataFrame, by: list[str] = KEY) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=[*by, "value", "ci_low", "ci_high", "n_seeds", "n_tasks"])
 
 
-def success(episodes: pd.DataFrame, metric: str = "success_final", final: bool = True,
+HEADLINE = "success_any"
+"""The study's success: at any step of the episode (the closed loop's headline). The authors'
+metric, success at the last step, is near 0 for the scripted expert on lever-pull in Meta-World v3
+(the lever is reached, then left), so it is used only beside their logs (report.paper_table)."""
+
+
+def success(episodes: pd.DataFrame, metric: str = HEADLINE, final: bool = True,
             by: tuple[str, ...] = ("protocol",)) -> pd.DataFrame:
-    """Mean success of each (variant, mode, Δt, ...) over its strata, with its 95 % interval."""
+    """Mean ``metric`` of each (variant, mode, Δt, ...) over its strata, with its 95 % interval."""
     from evaluate.closed_loop.report import stratified_mean_ci
 
     cols = [*KEY, *by, "value", "ci_low", "ci_high", "n_seeds", "n_tasks", "n"]
@@ -150,7 +156,8 @@ def best_mode(df: pd.DataFrame, lower_is_better: bool, by: tuple[str, ...] = ())
 
 
 def learning_curves(pe: pd.DataFrame, episodes: pd.DataFrame, dt_ms: float) -> pd.DataFrame:
-    """Held-out one-step error and success at ``dt_ms`` against updates, per variant (curve variants)."""
+    """Held-out one-step error and success (at any step) at ``dt_ms`` against updates, per variant
+    (curve variants)."""
     err = one_step_error(pe, final=False)
     curve = err.groupby("variant")["update"].nunique()  # only variants scored at several checkpoints
     err = err[np.isclose(err.dt_ms, dt_ms) & err["update"].notna() & err.variant.isin(curve[curve > 1].index)]
@@ -162,5 +169,5 @@ def learning_curves(pe: pd.DataFrame, episodes: pd.DataFrame, dt_ms: float) -> p
     ours = ours[ours.variant.isin(curve[curve > 1].index)]
     suc = success(ours.assign(final=True), by=("protocol", "update"))
     suc = suc[np.isclose(suc.dt_ms.astype(float), dt_ms)]
-    suc = best_mode(suc, False, ("update",)).assign(metric="success_final")
+    suc = best_mode(suc, False, ("update",)).assign(metric=HEADLINE)
     return pd.concat([err, suc.drop(columns=["protocol", "n"])], ignore_index=True)

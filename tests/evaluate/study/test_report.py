@@ -44,19 +44,19 @@ def _lines(md: str, start: str) -> list[str]:
 def test_the_answers_follow_the_tables():
     md = render(SMOKE, _tables(FLAT, ERR), NONE_MISSING)
     q1 = [ln for ln in md.splitlines() if ln.startswith("- Yes") or ln.startswith("- No")]
-    assert q1[0].startswith("- Yes (success): at the baseline's 25 ms, tawm-euler has 0.8 [0.78, 0.82]")
+    assert q1[0].startswith("- Yes (success at any step): at the baseline's 25 ms, tawm-euler has 0.8 [0.78, 0.82]")
     assert "indistinguishable from it" in q1[0] and "never falls below its 25 ms interval" in q1[0]
     assert q1[1].startswith("- No (one-step prediction error)") and "worse than fixed-25ms at 50 ms" in q1[1]
-    q2 = _lines(md, "- By success")[0]
+    q2 = _lines(md, "- By success at any step")[0]
     assert "against fixed-25ms it is better at 5, 50 ms, worse at none and indistinguishable at 25 ms" in q2
     assert "against fixed-5ms it is better at 25, 50 ms, worse at none and indistinguishable at 5 ms" in q2
 
     # The same tables with the time-aware model collapsing at 50 ms: every sentence that rests on it changes.
     worse = {**FLAT, "tawm-euler": {5: .8, 25: .8, 50: .1}}
     md2 = render(SMOKE, _tables(worse, ERR), NONE_MISSING)
-    q1b = _lines(md2, "- No (success)")[0]
+    q1b = _lines(md2, "- No (success at any step)")[0]
     assert "falls below its 25 ms interval at 50 ms" in q1b
-    assert "against fixed-50ms it is better at 5, 25 ms, worse at 50 ms" in _lines(md2, "- By success")[0]
+    assert "against fixed-50ms it is better at 5, 25 ms, worse at 50 ms" in _lines(md2, "- By success at any step")[0]
 
 
 def test_missing_rows_name_the_missing_cells():
@@ -70,7 +70,7 @@ def test_missing_rows_name_the_missing_cells():
 def test_all_zero_success_is_called_uninformative():
     zero = {v: {dt: 0.0 for dt in DTS} for v in FLAT}
     md = render(SMOKE, _tables(zero, ERR), NONE_MISSING)
-    assert "Not answered by success: tawm-euler and fixed-25ms both have success 0" in md
+    assert "Not answered by success at any step: tawm-euler and fixed-25ms both have success at any step 0" in md
 
 
 def _curves(reach_p: int, reach_b: int) -> pd.DataFrame:
@@ -116,3 +116,27 @@ def test_without_intervals_the_answer_is_cannot_tell():
     line = answers.q1(table, "tawm-euler", "fixed-25ms", 25.0, False, "error")
     assert line.startswith("Cannot tell (error)") and line.endswith("with no intervals to compare.")
     assert "with no interval to tell at 25, 50 ms" in answers.q2(table, "tawm-euler", ["fixed-25ms"], False, "error")
+
+
+def test_success_is_scored_at_any_step_and_the_authors_last_step_metric_sits_beside_their_logs():
+    from evaluate.study import tables
+
+    # An expert that reaches the goal and leaves it (lever-pull in Meta-World v3): 1 at any step, 0 at the last.
+    episodes = pd.DataFrame([{"variant": "tawm-euler", "role": "time-aware", "mode": "", "dt_ms": 2.5, "paper_dt_ms": 1.0,
+                              "protocol": p, "task": "lever-pull-v3", "seed": 0, "eval_seed": 2, "success_any": 1.0,
+                              "success_final": 0.0, "final": True} for p in ("ours", "tawm-paper") for _ in range(4)])
+    assert set(tables.success(episodes).value) == {1.0}
+    t = paper_table(tables.success(episodes, "success_final"), SMOKE, tables.success(episodes))
+    row = t[(t.model == "tawm-euler") & np.isclose(t.paper_dt_ms, 1.0)].iloc[0]
+    assert row.ours == 0.0 and row.ours_any_step == 1.0 and row.n == 4
+    md = render(SMOKE, {**_tables(FLAT, ERR), "paper": t}, NONE_MISSING)
+    paper_part = md[md.index("## Beside the authors' logs"):]
+    assert "ours_any_step" in paper_part and "their metric (success at the last step)" in paper_part
+
+
+def test_the_header_states_when_the_finished_cells_ran_over_every_invocation():
+    from evaluate.study.report import _span
+
+    cells = [{"finished": "2026-12-16T20:00:00Z", "wall_s": 3600.0}, {"finished": "2026-12-16T21:30:00Z", "wall_s": 10.0}]
+    assert _span(cells) == ", between 2026-12-16 19:00 and 2026-12-16 21:30 UTC (2.50 h wall)"
+    assert _span([{"status": "reused"}]) == ""
