@@ -33,8 +33,8 @@ class StudyConfig:
     """Also copy report.md to PUBLISH/results.md and its figures to PUBLISH/results/ (e.g. docs)."""
     stop_after: Seconds | None = None
     """Start no cell after this much wall time (e.g. 5400s) and write the report from what finished:
-    running cells finish, queued ones are given back, the rest are reported as not run. Rerunning
-    continues. None: run every cell."""
+    cells already handed to a worker finish (a process pool holds up to workers + 1), the rest are
+    reported as not run. Rerunning continues. None: run every cell."""
     list: bool = False
     """Print every cell and its state (done, to run, not available) and exit; runs nothing."""
     progress: bool = True
