@@ -82,7 +82,7 @@ def render(profile: Profile, t: dict[str, pd.DataFrame], missing: dict[str, list
              "Rests on `tables/success.csv` (protocol ours; figure `figures/success_vs_dt.png`) and "
              "`tables/one_step_error.csv` (figure `figures/error_vs_dt.png`).", "",
              "![success against Δt](figures/success_vs_dt.png)", "", "![error against Δt](figures/error_vs_dt.png)", "",
-             f"## 2. {QUESTIONS['q2']}", "",
+             *_coverage(ours, p), f"## 2. {QUESTIONS['q2']}", "",
              "- " + _missing(answers.q2(ours, p, baselines, True, "success at any step"), missing["control"]),
              "- " + _missing(answers.q2(err, p, baselines, False, "one-step prediction error"), missing["prediction"]), "",
              "### Success at any step, protocol ours (95 % CI over seeds and episodes)", "", _md(ours, [*cols, "n"]), "",
@@ -101,6 +101,19 @@ def render(profile: Profile, t: dict[str, pd.DataFrame], missing: dict[str, list
     lines += _selection_section(t.get("selection", pd.DataFrame()))
     lines += _cells_section(t["cells"])
     return "\n".join(lines)
+
+
+def _coverage(success: pd.DataFrame, primary: str) -> list[str]:
+    """A study stopped part-way can compare rows over different task sets: say which."""
+    if success.empty or primary not in set(success.variant):
+        return []
+    full = int(success[success.variant == primary].n_tasks.max())
+    short = success[(success.n_tasks < full) & (success.role != "reference")].groupby("variant").n_tasks.max()
+    if short.empty:
+        return []
+    parts = ", ".join(f"{v} {int(n)}" for v, n in short.items())
+    return [f"Partial rows: {primary}'s success covers {full} task(s), these fewer ({parts}); a comparison with "
+            "them mixes task sets (the missing cells are listed under Cells).", ""]
 
 
 def _paper_section(profile: Profile, paper: pd.DataFrame, missing: list[str]) -> list[str]:

@@ -140,3 +140,12 @@ def test_the_header_states_when_the_finished_cells_ran_over_every_invocation():
     cells = [{"finished": "2026-12-16T20:00:00Z", "wall_s": 3600.0}, {"finished": "2026-12-16T21:30:00Z", "wall_s": 10.0}]
     assert _span(cells) == ", between 2026-12-16 19:00 and 2026-12-16 21:30 UTC (2.50 h wall)"
     assert _span([{"status": "reused"}]) == ""
+
+
+def test_rows_over_fewer_tasks_are_named():
+    short = {**FLAT}
+    t = _tables(short, ERR)
+    t["success"].loc[t["success"].variant == "fixed-50ms", "n_tasks"] = 2
+    md = render(SMOKE, t, NONE_MISSING)
+    assert "Partial rows: tawm-euler's success covers 3 task(s), these fewer (fixed-50ms 2)" in md
+    assert "Partial rows" not in render(SMOKE, _tables(FLAT, ERR), NONE_MISSING)
