@@ -14,12 +14,17 @@ def _legend(ax) -> None:
         ax.legend(fontsize=7)
 
 
-def _lines(ax, df: pd.DataFrame, ylabel: str) -> None:
-    ax.set_prop_cycle(color=plt.cm.tab20.colors)  # a dozen variants: tab10 would repeat colours
+def _colours(variants) -> dict[str, tuple]:
+    """One colour per variant across every panel of a figure (a dozen variants: tab10 would repeat)."""
+    return dict(zip(sorted(set(variants)), plt.cm.tab20.colors * 2, strict=False))
+
+
+def _lines(ax, df: pd.DataFrame, ylabel: str, colours: dict[str, tuple] | None = None) -> None:
+    colours = colours or _colours(df.variant)
     for variant, g in df.groupby("variant"):
         g = g.sort_values("dt_ms")
-        line, = ax.plot(g.dt_ms, g.value, marker="o", label=variant)
-        ax.fill_between(g.dt_ms, g.ci_low, g.ci_high, color=line.get_color(), alpha=0.15)
+        ax.plot(g.dt_ms, g.value, marker="o", label=variant, color=colours[variant])
+        ax.fill_between(g.dt_ms, g.ci_low, g.ci_high, color=colours[variant], alpha=0.15)
     ax.set_xscale("log")
     ticks = sorted(df.dt_ms.astype(float).unique())
     ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
@@ -40,10 +45,11 @@ def error_vs_dt(error: pd.DataFrame, path: Path) -> Path:
 
 def success_vs_dt(success: pd.DataFrame, paper: pd.DataFrame, path: Path) -> Path:
     fig, axes = plt.subplots(1, 2, figsize=(12, 4), sharey=True)
+    colours = _colours(success.variant) if len(success) else {}
     for ax, protocol in zip(axes, ("ours", "tawm-paper"), strict=True):
         sel = success[success.protocol == protocol] if len(success) else success
         if len(sel):
-            _lines(ax, sel, "success at any step")
+            _lines(ax, sel, "success at any step", colours)
         if protocol == "tawm-paper" and len(paper):
             for model, g in paper.groupby("model"):
                 ax.plot(g.paper_dt_ms, g.authors, ls="--", color="grey", alpha=0.7)
