@@ -210,7 +210,7 @@ def _variant_cells(profile: Profile, out: Path, v: Variant, task: str, seed: int
     if v.closed_loop and profile.select_args and v.role != "mts3":
         cells.append(Cell(f"select/{v.name}/{task}/seed{seed}", "select", ("--run", str(run_dir), *profile.select_args),
                           runtime=("--no-progress", "--threads", "{threads}"), deps=(train.name,), requires=v.requires,
-                          out=str(run_dir / "selection"), facts={**facts, "update": final, "final": True}))
+                          out=str(run_dir / "selection"), facts=facts))
     planner = ("--models", f"{v.name}={chosen}")
     if value is not None:  # MTS3 dynamics planning with a TD-MPC2 run's reward, value and policy
         value_ckpt, value_deps = _controller(profile, out, value, task, seed, checkpoints(profile, value)[0])

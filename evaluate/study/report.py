@@ -155,7 +155,7 @@ def _cells_section(cells: pd.DataFrame) -> list[str]:
     bad = cells[cells.status.isin(["failed", "skipped", "unavailable"])] if len(cells) else cells
     if len(bad):
         lines += [bad[["cell", "status", "error"]].to_markdown(index=False), ""]
-    idle = cells[cells.status.isin(["not run", "todo"])] if len(cells) else cells
+    idle = cells[cells.status == "not run"] if len(cells) else cells
     if len(idle):  # a study stopped part-way (--stop-after): every cell it did not run, by name
         lines += [f"<details><summary>{len(idle)} cells not run (the invocation stopped before them; rerunning "
                   "continues)</summary>", "", *[f"- `{n}`" for n in idle.cell], "", "</details>", ""]

@@ -61,29 +61,30 @@ def episode_rows(cells: list[Cell], status: dict[str, dict]) -> pd.DataFrame:
     return _gather(cells, status, "closed_loop", "episodes.parquet", "kind", {"seed": "eval_seed"})
 
 
-def validation_rows(cells: list[Cell], status: dict[str, dict]) -> pd.DataFrame:
-    """Held-out (validation) losses against updates, from each finished run's metrics.csv."""
+def _csv_rows(cells: list[Cell], status: dict[str, dict], stage: str, file: str, select=None) -> pd.DataFrame:
+    """Every finished ``stage`` cell's ``file`` (csv in its output folder), tagged with its cell's
+    variant, role, task and training seed; ``select`` filters or extends each table first."""
     frames = []
-    for c in _finished(cells, status, "train"):
-        path = Path(c.out) / "metrics.csv"
+    for c in _finished(cells, status, stage):
+        path = Path(c.out) / file
         if path.exists():
             df = pd.read_csv(path)
-            frames.append(df[df.split == "val"].assign(variant=c.facts["variant"], role=c.facts["role"],
-                                                       task=c.facts["task"], seed=c.facts["seed"]))
+            df = select(df) if select else df
+            frames.append(df.assign(variant=c.facts["variant"], role=c.facts["role"], task=c.facts["task"],
+                                    seed=c.facts["seed"]))
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+def validation_rows(cells: list[Cell], status: dict[str, dict]) -> pd.DataFrame:
+    """Held-out (validation) losses against updates, from each finished run's metrics.csv."""
+    return _csv_rows(cells, status, "train", "metrics.csv", lambda df: df[df.split == "val"])
 
 
 def selection_rows(cells: list[Cell], status: dict[str, dict]) -> pd.DataFrame:
     """Every finished select cell's validation success per checkpoint; ``chosen`` marks the one
     its closed loop plans with (selection.csv lists it first)."""
-    frames = []
-    for c in _finished(cells, status, "select"):
-        path = Path(c.out) / "selection.csv"
-        if path.exists():
-            df = pd.read_csv(path)
-            frames.append(df.assign(variant=c.facts["variant"], role=c.facts["role"], task=c.facts["task"],
-                                    seed=c.facts["seed"], chosen=np.arange(len(df)) == 0))
-    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=["chosen"])
+    rows = _csv_rows(cells, status, "select", "selection.csv", lambda df: df.assign(chosen=np.arange(len(df)) == 0))
+    return rows if len(rows) else pd.DataFrame(columns=["chosen"])
 
 
 # -- aggregation ---------------------------------------------------------------------------------
