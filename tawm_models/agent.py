@@ -134,7 +134,7 @@ class TDMPC2Learner:
             z = m.dynamics(z, action[t], dt)
             zs.append(z)
         zs_all = torch.stack(zs)
-        step_consistency = (zs_all[1:] - next_z).square().mean(dim=(1, 2))
+        step_consistency = self._consistency(zs_all[1:], next_z, dt)
         qs = m.Q(zs_all[:-1], action, dt, "all")
         reward_logits = m.reward(zs_all[:-1], action, dt, next_z=zs_all[1:])
         reward_ce = m.two_hot.cross_entropy(reward_logits, reward).mean(dim=(1, 2))
@@ -150,6 +150,15 @@ class TDMPC2Learner:
         out["_zs"], out["_step_consistency"], out["_next_z"] = zs_all, step_consistency, next_z
         out["_reward_logits"] = reward_logits
         return out
+
+    def _consistency(self, pred: torch.Tensor, target: torch.Tensor, dt: torch.Tensor | None) -> torch.Tensor:
+        """(H,) mean squared latent error per rollout step, samples weighted by (1/Δt)^p
+        (--learner.consistency-dt-power; mean weight 1, so p = 0 is the plain mean)."""
+        err = (pred - target).square().mean(dim=2)
+        if dt is None or self.cfg.consistency_dt_power == 0:
+            return err.mean(dim=1)
+        w = dt.reshape(-1).double().pow(-self.cfg.consistency_dt_power)
+        return (err * (w / w.mean()).to(err.dtype)).mean(dim=1)
 
     def _td_target(self, next_z, action, reward, dt, generator) -> torch.Tensor:
         """r_t + γ Q̄(z_{t+1}, a'): a' from the policy prior (TD-MPC2), or, with value_target

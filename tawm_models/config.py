@@ -98,8 +98,26 @@ class LearnerConfig:
     """Latent rollout length H of each training sequence."""
     rho: float = 0.5
     """Temporal weight: the loss at rollout step t is weighted by rho**t."""
-    consistency_coef: float = 20.0
-    """Weight of the latent consistency loss."""
+    consistency_coef: float = 1000.0
+    """Weight of the latent consistency loss. 1000 (default, beyond the paper); TD-MPC2 and the
+    authors use 20 (set by --config tdmpc2, authors, paper). Offline at 1-50 ms a step moves the
+    latent little, so the consistency error is ~1e-5-1e-4 while the reward and value
+    cross-entropies are ~0.3-0.5: at 20 the dynamics are trained mostly by the reward loss and the
+    time-aware model lost to "nothing changes" 0.25 s ahead at every Δt on handle-pull and
+    sweep-into. Issue 13, lever-pull, seed 0, 2 000 updates, frame error 0.25 s ahead at
+    1/10/25/50 ms on the test episodes: 0.91/0.48/0.43/0.37 at 20, 0.34/0.32/0.29/0.28 at 1000
+    (with --learner.consistency-dt-power 1), hold 0.36/0.39/0.30/0.36."""
+    consistency_dt_power: float = 1.0
+    """Time-aware models: each sample's consistency error is weighted by (1/Δt)^p, the weights
+    normalised to mean 1 over the batch; 0: every sample alike (TD-MPC2, the authors). A rollout
+    over a fixed span of time takes span/Δt steps, so its drift grows like the per-step error ×
+    span/Δt (bias) or × sqrt(span/Δt) (noise): p = 1 (default, beyond the paper) weights the error
+    per unit of time, p = 2 the error of the latent's rate of change. With p = 0 a 1 ms sample's
+    squared error is ~1/2500 of a 50 ms one's. Issue 13 (seed 0, consistency-coef 1000, 2 000
+    updates, frame error 0.25 s ahead at 1/10/25/50 ms): lever-pull 0.38/0.31/0.30/0.27 at p = 0,
+    0.34/0.32/0.29/0.28 at 1, 0.53/0.53/0.65/0.55 at 2; sweep-into 0.61/0.59/0.59/0.58 at 0
+    (its held-out loss picked update 500), 0.48/0.42/0.41/0.41 at 1; handle-pull 0.83/0.54/0.50/0.55
+    at 0 (update 500), 0.74/0.61/0.58/0.59 at 1. Fixed-Δt models ignore it (one Δt per batch)."""
     reward_coef: float = 0.1
     """Weight of the reward cross-entropy."""
     value_coef: float = 0.1

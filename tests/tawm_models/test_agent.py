@@ -41,7 +41,7 @@ def test_update_returns_finite_components_and_changes_weights(integrator):
     out = learner.update(_batch(1, dt=_mixed()))  # zero-init heads pass gradients from update 2 on
     for key in ("consistency", "reward", "value", "total", "pi", "grad_norm", "pi_scale", "entropy"):
         assert torch.isfinite(torch.tensor(out[key])), key
-    assert out["total"] == pytest.approx(20 * out["consistency"] + 0.1 * out["reward"] + 0.1 * out["value"], rel=1e-5)
+    assert out["total"] == pytest.approx(LearnerConfig().consistency_coef * out["consistency"] + 0.1 * out["reward"] + 0.1 * out["value"], rel=1e-5)
     changed = [not torch.equal(b, p) for b, p in zip(before, learner.model.parameters(), strict=True)]
     assert all(changed)  # every component trains (target Q by Polyak)
 
@@ -126,3 +126,22 @@ def test_pi_ema_checkpoints_the_average_prior_and_resumes_from_the_online_one():
         _learner(pi_ema=0.5).load_state_dict(plain.state_dict())
     with pytest.raises(UserError, match="pi-ema"):
         _learner(pi_ema=1.0)
+
+
+def test_consistency_dt_power_weights_each_sample_by_inverse_dt_with_mean_one():
+    learner = _learner(consistency_dt_power=2.0)
+    H, B, Z = 3, 4, 5
+    g = torch.Generator().manual_seed(0)
+    pred, target = torch.randn(H, B, Z, generator=g), torch.randn(H, B, Z, generator=g)
+    dt = torch.tensor([0.001, 0.002, 0.025, 0.05])
+    per_sample = (pred - target).square().mean(dim=2)
+    w = dt.double() ** -2
+    expected = (per_sample * (w / w.mean()).float()).mean(dim=1)
+    torch.testing.assert_close(learner._consistency(pred, target, dt), expected)
+    # Equal Δt, power 0 and the fixed model (dt None) all give the plain mean.
+    plain = per_sample.mean(dim=1)
+    torch.testing.assert_close(learner._consistency(pred, target, torch.full((B,), 0.01)), plain)
+    torch.testing.assert_close(_learner(consistency_dt_power=0.0)._consistency(pred, target, dt), plain)
+    torch.testing.assert_close(learner._consistency(pred, target, None), plain)
+    # The 1 ms sample carries 2500x the weight of the 50 ms one.
+    assert not torch.allclose(learner._consistency(pred, target, dt), plain)
