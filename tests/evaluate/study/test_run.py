@@ -13,6 +13,7 @@ import pandas as pd
 import pytest
 
 from evaluate.study import runner
+from evaluate.study.cells import STUDY_VERSION
 from evaluate.study.config import StudyConfig
 from evaluate.study.profiles import SMOKE, Variant
 
@@ -58,7 +59,7 @@ def test_every_stage_runs_and_the_report_answers_from_its_tables(study):
     for fig in ("error_vs_dt", "success_vs_dt", "learning_curves"):
         assert (out / "figures" / f"{fig}.png").stat().st_size > 0
     prov = json.loads((out / "provenance.json").read_text())
-    assert prov["study_version"] == 2 and "git_commit" in prov
+    assert prov["study_version"] == STUDY_VERSION and "git_commit" in prov
     chosen = pd.read_parquet(out / "tables" / "selection.parquet").query("chosen")
     assert set(chosen.variant) == {"tawm-euler", "fixed-25ms"} and set(chosen["update"]) <= {2, 4}
     assert "## Controller checkpoints" in report
