@@ -12,6 +12,7 @@ value_target dataset with expectile (in-sample, IQL-style).
 from __future__ import annotations
 
 import copy
+import math
 
 import torch
 from torch import nn
@@ -69,6 +70,11 @@ class TDMPC2Learner:
         if not 0.0 < cfg.expectile < 1.0 or cfg.bc_coef < 0 or not 0.0 <= cfg.pi_ema < 1.0:
             raise UserError(f"need 0 < --learner.expectile < 1, --learner.bc-coef >= 0 and 0 <= --learner.pi-ema < 1 "
                             f"(got {cfg.expectile}, {cfg.bc_coef}, {cfg.pi_ema})")
+        weights = {"consistency-coef": cfg.consistency_coef, "consistency-dt-power": cfg.consistency_dt_power,
+                   "reward-coef": cfg.reward_coef, "value-coef": cfg.value_coef}
+        bad = [f"--learner.{k} {v}" for k, v in weights.items() if not (math.isfinite(v) and v >= 0)]
+        if bad:
+            raise UserError(f"loss weights must be finite and >= 0 (got {', '.join(bad)})")
         self.cfg, self.device = cfg, torch.device(device)
         self.model = WorldModel(model_cfg, obs_dim, action_dim, time_aware, train_dt).to(self.device)
         m = self.model

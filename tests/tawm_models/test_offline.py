@@ -75,6 +75,10 @@ def test_expectile_weights_are_one_at_a_half_and_asymmetric_above():
     (dict(value_target="dataset", horizon=1), "horizon >= 2"),
     (dict(expectile=1.0), "0 < --learner.expectile < 1"),
     (dict(bc_coef=-1.0), "bc-coef >= 0"),
+    (dict(consistency_coef=float("nan")), "consistency-coef nan"),
+    (dict(consistency_dt_power=float("inf")), "consistency-dt-power inf"),
+    (dict(reward_coef=-0.1), "reward-coef -0.1"),
+    (dict(value_coef=float("-inf")), "value-coef -inf"),
 ])
 def test_bad_offline_options_are_refused_in_one_line(kw, message):
     with pytest.raises(UserError, match=message):
