@@ -61,9 +61,12 @@ class FrameSpec:
 class FrameGatherer:
     """Copies the rows a frame needs out of ``mjData`` each step; assembles frames afterwards."""
 
-    def __init__(self, spec: FrameSpec, capacity: int) -> None:
+    def __init__(self, spec: FrameSpec, capacity: int, extra: dict[str, list[int]] | None = None) -> None:
+        """``extra``: more rows to copy each step (e.g. :func:`tawm_data.batch_labels.label_rows`)."""
         self.spec = spec
         self.rows = spec.rows()
+        for source, ids in (extra or {}).items():
+            self.rows[source] = np.union1d(self.rows.get(source, np.array([], np.int64)), ids).astype(np.int64)
         self.bufs = {s: np.empty((capacity, len(r), WIDTH[s])) for s, r in self.rows.items()}
         self._gathers = [(name, self.rows[name], buf) for name, buf in self.bufs.items()]
         self._index = {s: {int(r): i for i, r in enumerate(rows)} for s, rows in self.rows.items()}
@@ -75,7 +78,15 @@ class FrameGatherer:
             self._bound = data
             self._views = [(getattr(data, name), rows, buf) for name, rows, buf in self._gathers]
         for view, rows, buf in self._views:
-            np.take(view, rows, axis=0, out=buf[t])
+            view.take(rows, 0, buf[t])  # the method: np.take's Python wrapper costs as much as the copy
+
+    def copies(self, rows: dict[str, list[int]]) -> bool:
+        """Whether every one of ``rows`` is copied each step."""
+        return all(int(i) in self._index.get(s, {}) for s, ids in rows.items() for i in ids)
+
+    def gathered(self, source: str, ids: list[int], n: int) -> np.ndarray:
+        """The copied rows ``ids`` of ``source`` in slots ``0..n-1``: (n, len(ids), width)."""
+        return self.bufs[source][:n][:, [self._index[source][int(i)] for i in ids]]
 
     def frames(self, n: int) -> np.ndarray:
         """The float64 frames of slots ``0..n-1``, with Meta-World's arithmetic."""

@@ -16,6 +16,7 @@ import mujoco
 import numpy as np
 
 from tawm_data import physics
+from tawm_data.batch_labels import batch_label, label_rows
 from tawm_data.evaluation import StateEvaluator, observation
 from tawm_data.frames import FrameGatherer, FrameSpec
 from tawm_data.policies import MediumRecipe, design_kind, make_policy
@@ -95,7 +96,7 @@ class Recorder:
         states = np.empty((n_steps + 1, self.state_size))
         actions = np.full((n_steps + 1, 4), np.nan, dtype=np.float32)
         hold_ids = np.full(n_steps + 1, -1, dtype=np.int64)
-        gatherer = FrameGatherer(self.spec, n_steps + 1) if self.spec else None
+        gatherer = FrameGatherer(self.spec, n_steps + 1, label_rows(self.task, env) if label else None) if self.spec else None
         row = 0
         for hold_id, n in enumerate(holds):
             obs = self._boundary_obs(gatherer, states, row, goal) if policy.needs_obs else None
@@ -111,7 +112,7 @@ class Recorder:
             gatherer.gather(data, row)
         frames = gatherer.frames(n_steps + 1) if gatherer else self._frames_fallback(states)
         if label:
-            reward, success = self.label(states, frames, actions, goal)
+            reward, success = self.label(states, frames, actions, goal, gatherer)
         else:
             reward, success = np.full(len(states), np.nan, np.float32), np.zeros(len(states), bool)
         hits = np.flatnonzero(success)
@@ -150,14 +151,25 @@ class Recorder:
         both = gatherer.frames_at([row, prev_row])
         return np.concatenate([both[0], both[1], goal])
 
-    def label(self, states: np.ndarray, frames: np.ndarray, actions: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def label(self, states: np.ndarray, frames: np.ndarray, actions: np.ndarray, goal: np.ndarray,
+              gatherer: FrameGatherer | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Meta-World's reward and success for arriving at each row (NaN/False at row 0).
 
         Row j's label is ``evaluate_state(obs_j, a_{j-1})`` with the simulator at row j. The
         nine paper tasks' rewards read the simulator and the current frame, not the
         previous-frame block, so a transition at any Δt ending at row j has this label
         (``tests/tawm_data/test_resample.py`` checks it against the derived observations).
+        The default tasks take a vectorised twin of their reward (:mod:`tawm_data.batch_labels`),
+        from the rows ``gatherer`` copied while stepping when it was built with their label rows.
         """
+        if gatherer is not None and not gatherer.copies(label_rows(self.task, self.env)):
+            gatherer = None
+        fast = batch_label(self.task, self.env, states, frames, actions, gatherer)
+        return fast if fast is not None else self.label_each_row(states, frames, actions, goal)
+
+    def label_each_row(self, states: np.ndarray, frames: np.ndarray, actions: np.ndarray,
+                       goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`label` by Meta-World's own ``evaluate_state``, one row at a time."""
         evaluate = StateEvaluator(self.env)
         reward = np.full(len(states), np.nan, dtype=np.float32)
         success = np.zeros(len(states), dtype=bool)

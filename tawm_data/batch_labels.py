@@ -1,0 +1,228 @@
+"""Meta-World's reward and success for a whole episode at once (docs/design.md §3, issue 17).
+
+``evaluate_state`` costs ~160 µs a row in Python (four ``tolerance`` calls, norms, property
+lookups), 80 % of a recording. For the default tasks this module computes the same v2 reward
+formulas over arrays: one pass sets each row's state and runs ``mj_kinematics`` (the positions
+these rewards read are kinematic; ``mj_forward`` recomputes them bit-identically first), then the
+formulas run vectorised. Equality with ``evaluate_state`` at every row, in float64, is tested in
+``tests/tawm_data/test_batch_labels.py``; other tasks keep the per-row path.
+
+Two details make the arrays agree bit for bit with Meta-World's scalar code:
+
+- It squares NumPy/Python scalars (``(x * scale) ** 2``), which calls C ``pow``; ``pow(x, 2)`` is
+  not always ``x * x`` rounded (173 of 200 000 random doubles on this machine), so ``_pow2``
+  calls the same ``pow`` per element, not ``np.square``.
+- ``np.linalg.norm`` of a vector is ``sqrt(x.dot(x))`` through BLAS, whose summation order may
+  depend on the CPU, so ``_norm`` calls the same ``dot`` per row.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from tawm_data.physics import STATE_SPEC
+
+_LONG_TAIL_SCALE = np.sqrt(1 / 0.1 - 1)  # Meta-World's tolerance(): value 0.1 at the margin, long_tail
+
+
+def _pow2(x: np.ndarray) -> np.ndarray:
+    # An array exponent takes NumPy's elementwise pow loop (a scalar 2 would become np.square).
+    return np.power(x, np.full_like(x, 2.0))
+
+
+def _norm(v: np.ndarray) -> np.ndarray:
+    """Row norms of (N, k), each as ``np.linalg.norm`` computes one vector's."""
+    v = np.ascontiguousarray(v, dtype=np.float64)
+    return np.sqrt(np.fromiter((r.dot(r) for r in v), np.float64, len(v)))
+
+
+def tolerance(x: np.ndarray, lower: float, upper: float, margin: np.ndarray | float) -> np.ndarray:
+    """Meta-World's ``reward_utils.tolerance`` (long_tail, value 0.1 at the margin), per element.
+
+    ``margin`` may vary per row; where it is 0 the value is 1 in bounds and 0 outside.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    margin = np.broadcast_to(np.asarray(margin, dtype=np.float64), x.shape)
+    in_bounds = np.logical_and(lower <= x, x <= upper)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # as Meta-World's scalars: 1/inf = 0
+        d = np.where(x < lower, lower - x, x - upper) / margin
+        sig = 1 / (_pow2(d * _LONG_TAIL_SCALE) + 1)
+    return np.where(in_bounds, 1.0, np.where(margin == 0, 0.0, sig))
+
+
+def hamacher(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Meta-World's ``hamacher_product`` per element: ab / (a + b - ab), 0 where that is 0/0."""
+    denominator = a + b - (a * b)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(denominator > 0, (a * b) / denominator, 0.0)
+
+
+_SITES, _BODIES = ("rightEndEffector", "leftEndEffector"), ("leftpad", "rightpad")
+
+
+def label_rows(task: str, env: Any) -> dict[str, list[int]]:
+    """The simulator rows a task's twin reads, for the recorder's gatherer (none without a twin)."""
+    return _rows(env) if task in BATCH_LABELS else {}
+
+
+def _rows(env: Any) -> dict[str, list[int]]:
+    m = env.model
+    return {"site_xpos": [m.site(n).id for n in _SITES], "xpos": [m.body(n).id for n in _BODIES]}
+
+
+class Rows:
+    """What the rewards read at rows 1..N-1: the two finger sites, the two pads, qpos, frame, action."""
+
+    def __init__(self, env: Any, fingers: np.ndarray, pads: np.ndarray, states: np.ndarray, frames: np.ndarray,
+                 actions: np.ndarray) -> None:
+        self.tcp = (fingers[:, 0] + fingers[:, 1]) / 2.0  # SawyerXYZEnv.tcp_center
+        self.left_pad, self.right_pad = pads[:, 0], pads[:, 1]
+        q0 = mujoco.mj_stateSize(env.model, mujoco.mjtState.mjSTATE_TIME)  # the state vector: time, qpos, ...
+        self.qpos = np.asarray(states, dtype=np.float64)[1:, q0 : q0 + env.model.nq]
+        frames = np.asarray(frames, dtype=np.float64)[1:]
+        self.gripper_open, self.hand, self.obj = frames[:, 3], frames[:, :3], frames[:, 4:7]
+        self.action = np.asarray(actions, dtype=np.float32)[:-1]  # row j is reached under a_{j-1}
+
+    @classmethod
+    def from_states(cls, env: Any, states: np.ndarray, frames: np.ndarray, actions: np.ndarray) -> Rows:
+        """Set each row's state and run ``mj_kinematics`` (the positions these rewards read are
+        kinematic; ``mj_forward`` recomputes them bit-identically first)."""
+        m, d = env.model, env.data
+        rows = _rows(env)
+        n = len(states) - 1
+        # Whole-array copies per row, indexed afterwards: cheaper than gathers per row.
+        site_xpos, xpos = np.empty((n, m.nsite, 3)), np.empty((n, m.nbody, 3))
+        for j in range(n):
+            mujoco.mj_setState(m, d, states[j + 1], STATE_SPEC)
+            mujoco.mj_kinematics(m, d)
+            site_xpos[j], xpos[j] = d.site_xpos, d.xpos
+        return cls(env, site_xpos[:, rows["site_xpos"]], xpos[:, rows["xpos"]], states, frames, actions)
+
+    @classmethod
+    def from_gathered(cls, env: Any, gatherer: Any, states: np.ndarray, frames: np.ndarray, actions: np.ndarray) -> Rows:
+        """The rows the recorder's gatherer copied while stepping (no second pass)."""
+        rows, n = _rows(env), len(states)
+        fingers, pads = gatherer.gathered("site_xpos", rows["site_xpos"], n), gatherer.gathered("xpos", rows["xpos"], n)
+        return cls(env, fingers[1:], pads[1:], states, frames, actions)
+
+
+def _lever_pull(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
+    """SawyerLeverPullEnvV3.compute_reward (v2) and its success, lever_error <= π/24."""
+    scale, offset = np.array([4.0, 1.0, 4.0]), np.array([0.0, 0.055, 0.07])
+    shoulder_to_lever = (r.hand + offset - r.obj) * scale
+    shoulder_to_lever_init = (env.init_tcp + offset - env._lever_pos_init) * scale
+    ready_to_lift = tolerance(_norm(shoulder_to_lever), 0, 0.02, np.linalg.norm(shoulder_to_lever_init))
+    lever_error = np.abs(-r.qpos[:, env.model.jnt_qposadr[env.model.joint("LeverAxis").id]] - np.pi / 2.0)
+    target = env._target_pos
+    in_place = tolerance(_norm(r.obj - target), 0, 0.04, float(np.linalg.norm(env._lever_pos_init - target)))
+    return 10.0 * hamacher(ready_to_lift, in_place), lever_error <= np.pi / 24
+
+
+def _caging_base(env: Any, r: Rows, obj_radius: float, pad_success_thresh: float, xz_thresh: float
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """SawyerXYZEnv._gripper_caging_reward (desired effort 1, high density).
+
+    Returns the value in float64 and in float32 and where Meta-World computes it in float32:
+    its ``gripper_closed`` is a float32 scalar when 0 < a[3] <= 1 (a Python 0 or 1.0 otherwise),
+    and under NumPy 2's promotion the Python floats it meets are then rounded to float32.
+    """
+    pad_y = np.stack([r.left_pad[:, 1], r.right_pad[:, 1]], axis=1)
+    pad_to_obj = np.abs(pad_y - r.obj[:, 1:2])
+    margin = np.abs(np.abs(pad_y - env.obj_init_pos[1]) - pad_success_thresh)
+    caging_lr = [tolerance(pad_to_obj[:, i], obj_radius, pad_success_thresh, margin[:, i]) for i in range(2)]
+    caging_y = hamacher(*caging_lr)
+    xz = [0, 2]
+    xz_margin = np.linalg.norm(env.obj_init_pos[xz] - env.init_tcp[xz]) - xz_thresh
+    caging_xz = tolerance(_norm(r.tcp[:, xz] - r.obj[:, xz]), 0, xz_thresh, xz_margin)
+    caging = hamacher(caging_y, caging_xz)
+    grip = r.action[:, -1]
+    gripping = np.where(caging > 0.97, np.clip(grip, 0, 1).astype(np.float64), 0.0)
+    value64 = (hamacher(caging, gripping) + caging) / 2
+    caging32 = caging.astype(np.float32)
+    value32 = (hamacher(caging32, grip) + caging32) / 2
+    return value64, value32, (caging > 0.97) & (grip > 0) & (grip <= 1)
+
+
+def _handle_pull(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
+    """SawyerHandlePullEnvV3.compute_reward (v2) and its success, target_to_obj <= TARGET_RADIUS."""
+    radius, target = env.TARGET_RADIUS, env._target_pos
+    target_to_obj = np.abs(target[2] - r.obj[:, 2])
+    in_place = tolerance(target_to_obj, 0, radius, abs(target[2] - env.obj_init_pos[2]))
+    grasped64, grasped32, in_float32 = _caging_base(env, r, obj_radius=0.022, pad_success_thresh=0.05, xz_thresh=0.01)
+    near = (_norm(r.obj - r.tcp) < 0.035) & (r.gripper_open > 0) & (r.obj[:, 1] - 0.01 > env.obj_init_pos[2])
+    bonus = 1.0 + 5.0 * in_place
+    reward64 = hamacher(grasped64, in_place)
+    reward32 = hamacher(grasped32, in_place.astype(np.float32))
+    reward64 = np.where(near, reward64 + bonus, reward64)
+    reward32 = np.where(near, reward32 + bonus.astype(np.float32), reward32)
+    reward = np.where(in_float32, reward32.astype(np.float64), reward64)
+    return np.where(target_to_obj < radius, 10.0, reward), target_to_obj <= radius
+
+
+def _sweep_caging(env: Any, r: Rows, obj_radius: float) -> np.ndarray:
+    """SawyerSweepIntoGoalEnvV3._gripper_caging_reward. Its ``init_*_pad`` are live views of the
+    pads' current positions (see tawm_data.evaluation), so the margins use the current pads."""
+    pad_margin, grip_margin, xz_margin = 0.05, obj_radius + 0.005, 0.01
+    left = r.left_pad if _is_live(env, env.init_left_pad) else np.broadcast_to(env.init_left_pad, r.left_pad.shape)
+    right = r.right_pad if _is_live(env, env.init_right_pad) else np.broadcast_to(env.init_right_pad, r.right_pad.shape)
+    obj_y = r.obj[:, 1]
+    d_left, d_right = r.left_pad[:, 1] - obj_y, obj_y - r.right_pad[:, 1]
+    right_m, left_m = np.abs(np.abs(obj_y - right[:, 1]) - pad_margin), np.abs(np.abs(obj_y - left[:, 1]) - pad_margin)
+    y_caging = hamacher(tolerance(d_right, obj_radius, pad_margin, right_m), tolerance(d_left, obj_radius, pad_margin, left_m))
+    y_gripping = hamacher(tolerance(d_right, obj_radius, grip_margin, right_m),
+                          tolerance(d_left, obj_radius, grip_margin, left_m))
+    tcp_xz = r.tcp + np.stack([np.zeros(len(r.tcp)), -r.tcp[:, 1], np.zeros(len(r.tcp))], axis=1)
+    obj_xz = r.obj + np.stack([np.zeros(len(r.obj)), -r.obj[:, 1], np.zeros(len(r.obj))], axis=1)
+    init_obj_xz = env.obj_init_pos + np.array([0.0, -env.obj_init_pos[1], 0.0])
+    init_tcp_xz = env.init_tcp + np.array([0.0, -env.init_tcp[1], 0.0])
+    margin = np.linalg.norm(init_obj_xz - init_tcp_xz, ord=2) - xz_margin
+    x_z_caging = tolerance(_norm(tcp_xz - obj_xz), 0, xz_margin, margin)
+    caging = hamacher(y_caging, x_z_caging)
+    return (caging + np.where(caging > 0.95, y_gripping, 0.0)) / 2
+
+
+def _sweep_into(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
+    """SawyerSweepIntoGoalEnvV3.compute_reward (v2) and its success, obj_to_target <= 0.05."""
+    radius = 0.05
+    target = np.column_stack([np.full(len(r.obj), env._target_pos[0]), np.full(len(r.obj), env._target_pos[1]),
+                              r.obj[:, 2]])
+    obj_to_target = _norm(r.obj - target)
+    in_place = tolerance(obj_to_target, 0, radius, _norm(env.obj_init_pos - target))
+    grasped = _sweep_caging(env, r, env.OBJ_RADIUS)
+    reward = (2 * grasped) + (6 * hamacher(grasped, in_place))
+    return np.where(obj_to_target < radius, 10.0, reward), obj_to_target <= radius
+
+
+def _is_live(env: Any, array: np.ndarray) -> bool:
+    return np.shares_memory(array, env.data.xpos)
+
+
+BATCH_LABELS: dict[str, Callable[[Any, Rows], tuple[np.ndarray, np.ndarray]]] = {
+    "lever-pull-v3": _lever_pull,
+    "handle-pull-v3": _handle_pull,
+    "sweep-into-v3": _sweep_into,
+}
+"""Tasks with a vectorised twin of their v2 reward."""
+
+
+def batch_label(task: str, env: Any, states: np.ndarray, frames: np.ndarray, actions: np.ndarray,
+                gatherer: Any = None) -> tuple[np.ndarray, np.ndarray] | None:
+    """Reward and success for arriving at each row (NaN/False at row 0), or None for a task
+    without a twin (or not on Meta-World's v2 reward), which then takes the per-row path.
+
+    ``gatherer``: the recorder's :class:`~tawm_data.frames.FrameGatherer`, built with
+    :func:`label_rows` as its extra rows; without it each row's state is set again.
+    """
+    if task not in BATCH_LABELS or getattr(env, "reward_function_version", None) != "v2":
+        return None
+    reward = np.full(len(states), np.nan, dtype=np.float32)
+    success = np.zeros(len(states), dtype=bool)
+    if len(states) > 1:
+        rows = (Rows.from_gathered(env, gatherer, states, frames, actions) if gatherer is not None
+                else Rows.from_states(env, states, frames, actions))
+        reward[1:], success[1:] = BATCH_LABELS[task](env, rows)
+    return reward, success
