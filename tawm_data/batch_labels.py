@@ -2,18 +2,20 @@
 
 ``evaluate_state`` costs ~160 µs a row in Python (four ``tolerance`` calls, norms, property
 lookups), 80 % of a recording. For the default tasks this module computes the same v2 reward
-formulas over arrays: one pass sets each row's state and runs ``mj_kinematics`` (the positions
-these rewards read are kinematic; ``mj_forward`` recomputes them bit-identically first), then the
-formulas run vectorised. Equality with ``evaluate_state`` at every row, in float64, is tested in
+formulas over arrays of the positions they read: the recorder copies those (finger sites, pads)
+while it steps, as it does the frame's rows; :meth:`Rows.from_states` instead sets each row's state
+and runs ``mj_kinematics`` (the positions are kinematic; ``mj_forward`` computes them the same way
+first). Equality with ``evaluate_state`` at every row, in float64, is tested in
 ``tests/tawm_data/test_batch_labels.py``; other tasks keep the per-row path.
 
-Two details make the arrays agree bit for bit with Meta-World's scalar code:
+Three details make the arrays agree bit for bit with Meta-World's scalar code:
 
 - It squares NumPy/Python scalars (``(x * scale) ** 2``), which calls C ``pow``; ``pow(x, 2)`` is
   not always ``x * x`` rounded (173 of 200 000 random doubles on this machine), so ``_pow2``
   calls the same ``pow`` per element, not ``np.square``.
 - ``np.linalg.norm`` of a vector is ``sqrt(x.dot(x))`` through BLAS, whose summation order may
   depend on the CPU, so ``_norm`` calls the same ``dot`` per row.
+- Handle-pull's caging term is float32 arithmetic on some rows (see :func:`_caging_base`).
 """
 
 from __future__ import annotations

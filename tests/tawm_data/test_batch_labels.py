@@ -81,3 +81,14 @@ def test_tolerance_twin_equals_metaworlds_per_element(x, lower, width, margin):
 @given(a=st.floats(0.0, 1.0), b=st.floats(0.0, 1.0))
 def test_hamacher_twin_equals_metaworlds(a, b):
     assert bl.hamacher(np.array([a]), np.array([b]))[0] == reward_utils.hamacher_product(a, b)
+
+
+def test_sweep_into_twin_follows_pads_that_are_not_live_views():
+    """Meta-World takes sweep-into's initial pads as views of the live positions; if they were copies
+    (another Meta-World version), the twin must use the copies as evaluate_state would."""
+    rec, ep, frames = _episode("sweep-into-v3", 2, "expert")
+    env = rec.env
+    assert bl._is_live(env, env.init_left_pad)
+    env.init_left_pad, env.init_right_pad = np.array(env.init_left_pad), np.array(env.init_right_pad) + 0.01
+    reward, _ = bl.BATCH_LABELS["sweep-into-v3"](env, bl.Rows.from_states(env, ep.sim_state, frames, ep.action))
+    assert np.array_equal(reward, _metaworld(rec, ep, frames)[0])
