@@ -1,9 +1,9 @@
 """Meta-World's reward and success for a whole episode at once (docs/design.md §3, issue 17).
 
 ``evaluate_state`` costs ~160 µs a row in Python (four ``tolerance`` calls, norms, property
-lookups), 80 % of a recording. For the default tasks this module computes the same v2 reward
-formulas over arrays of the positions they read: the recorder copies those (finger sites, pads)
-while it steps, as it does the frame's rows; :meth:`Rows.from_states` instead sets each row's state
+lookups), 80 % of a recording. For the default tasks (and faucet-open, basketball) this module
+computes the same v2 reward formulas over arrays of the positions they read: the recorder copies
+those (finger sites, pads) while it steps, as it does the frame's rows; :meth:`Rows.from_states` instead sets each row's state
 and runs ``mj_kinematics`` (the positions are kinematic; ``mj_forward`` computes them the same way
 first). Equality with ``evaluate_state`` at every row, in float64, is tested in
 ``tests/tawm_data/test_batch_labels.py``; other tasks keep the per-row path.
@@ -15,7 +15,8 @@ Three details make the arrays agree bit for bit with Meta-World's scalar code:
   calls the same ``pow`` per element, not ``np.square``.
 - ``np.linalg.norm`` of a vector is ``sqrt(x.dot(x))`` through BLAS, whose summation order may
   depend on the CPU, so ``_norm`` calls the same ``dot`` per row.
-- Handle-pull's caging term is float32 arithmetic on some rows (see :func:`_caging_base`).
+- The caging term of handle-pull and basketball is float32 arithmetic on some rows (see
+  :func:`_caging_base`).
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ import numpy as np
 
 from tawm_data.physics import STATE_SPEC
 
-_LONG_TAIL_SCALE = np.sqrt(1 / 0.1 - 1)  # Meta-World's tolerance(): value 0.1 at the margin, long_tail
+# Meta-World's tolerance() sigmoids at value 0.1 at the margin, with its scale expressions.
+_LONG_TAIL_SCALE, _GAUSSIAN_SCALE = np.sqrt(1 / 0.1 - 1), np.sqrt(-2 * np.log(0.1))
 
 
 def _pow2(x: np.ndarray) -> np.ndarray:
@@ -42,17 +44,22 @@ def _norm(v: np.ndarray) -> np.ndarray:
     return np.sqrt(np.fromiter((r.dot(r) for r in v), np.float64, len(v)))
 
 
-def tolerance(x: np.ndarray, lower: float, upper: float, margin: np.ndarray | float) -> np.ndarray:
-    """Meta-World's ``reward_utils.tolerance`` (long_tail, value 0.1 at the margin), per element.
-
-    ``margin`` may vary per row; where it is 0 the value is 1 in bounds and 0 outside.
+def tolerance(x: np.ndarray, lower: float, upper: float, margin: np.ndarray | float,
+              sigmoid: str = "long_tail") -> np.ndarray:
+    """Meta-World's ``reward_utils.tolerance`` (long_tail or gaussian, value 0.1 at the margin),
+    per element. ``margin`` may vary per row; where it is 0 the value is 1 in bounds and 0 outside.
     """
     x = np.asarray(x, dtype=np.float64)
     margin = np.broadcast_to(np.asarray(margin, dtype=np.float64), x.shape)
     in_bounds = np.logical_and(lower <= x, x <= upper)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # as Meta-World's scalars: 1/inf = 0
         d = np.where(x < lower, lower - x, x - upper) / margin
-        sig = 1 / (_pow2(d * _LONG_TAIL_SCALE) + 1)
+        if sigmoid == "long_tail":
+            sig = 1 / (_pow2(d * _LONG_TAIL_SCALE) + 1)
+        elif sigmoid == "gaussian":
+            sig = np.exp(-0.5 * _pow2(d * _GAUSSIAN_SCALE))
+        else:
+            raise ValueError(f"no twin of Meta-World's {sigmoid!r} sigmoid")
     return np.where(in_bounds, 1.0, np.where(margin == 0, 0.0, sig))
 
 
@@ -165,6 +172,23 @@ def _handle_pull(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
     return np.where(target_to_obj < radius, 10.0, reward), target_to_obj <= radius
 
 
+def _basketball(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
+    """SawyerBasketballEnvV3.compute_reward (v2) and its success, obj_to_target <= TARGET_RADIUS."""
+    radius, scale = env.TARGET_RADIUS, np.array([1.0, 1.0, 2.0])
+    target = np.array(env._target_pos, dtype=np.float64)
+    target[2] = 0.3
+    target_to_obj = _norm((r.obj - target) * scale)
+    in_place = tolerance(target_to_obj, 0, radius, np.linalg.norm((env.obj_init_pos - target) * scale))
+    grasped64, grasped32, in_float32 = _caging_base(env, r, obj_radius=0.025, pad_success_thresh=0.06, xz_thresh=0.005)
+    near = (_norm(r.obj - r.tcp) < 0.035) & (r.gripper_open > 0) & (r.obj[:, 2] - 0.01 > env.obj_init_pos[2])
+    grasped64, in_float32 = np.where(near, 1.0, grasped64), in_float32 & ~near  # a Python 1.0 there
+    reward64 = hamacher(grasped64, in_place)
+    reward64 = np.where(near, reward64 + (1.0 + 5.0 * in_place), reward64)
+    reward32 = hamacher(grasped32, in_place.astype(np.float32))
+    reward = np.where(in_float32, reward32.astype(np.float64), reward64)
+    return np.where(target_to_obj < radius, 10.0, reward), target_to_obj <= radius
+
+
 def _sweep_caging(env: Any, r: Rows, obj_radius: float) -> np.ndarray:
     """SawyerSweepIntoGoalEnvV3._gripper_caging_reward. Its ``init_*_pad`` are live views of the
     pads' current positions (see tawm_data.evaluation), so the margins use the current pads."""
@@ -199,6 +223,18 @@ def _sweep_into(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
     return np.where(obj_to_target < radius, 10.0, reward), obj_to_target <= radius
 
 
+def _faucet_open(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
+    """SawyerFaucetOpenEnvV3.compute_reward (v2) and its success, target_to_obj <= 0.07."""
+    radius, target = env._target_radius, env._target_pos
+    obj = r.obj + np.array([-0.04, 0.0, 0.03])
+    target_to_obj = _norm(obj - target)
+    in_place = tolerance(target_to_obj, 0, radius, abs(np.linalg.norm(env.obj_init_pos - target) - radius))
+    reach_margin = abs(np.linalg.norm(env.obj_init_pos - env.init_tcp) - 0.01)
+    reach = tolerance(_norm(obj - r.tcp), 0, 0.01, reach_margin, sigmoid="gaussian")
+    reward = (2 * reach + 3 * in_place) * 2
+    return np.where(target_to_obj <= radius, 10.0, reward), target_to_obj <= 0.07
+
+
 def _is_live(env: Any, array: np.ndarray) -> bool:
     return np.shares_memory(array, env.data.xpos)
 
@@ -207,6 +243,8 @@ BATCH_LABELS: dict[str, Callable[[Any, Rows], tuple[np.ndarray, np.ndarray]]] = 
     "lever-pull-v3": _lever_pull,
     "handle-pull-v3": _handle_pull,
     "sweep-into-v3": _sweep_into,
+    "faucet-open-v3": _faucet_open,
+    "basketball-v3": _basketball,
 }
 """Tasks with a vectorised twin of their v2 reward."""
 

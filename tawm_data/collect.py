@@ -45,7 +45,8 @@ class CollectConfig:
     episodes to select checkpoints on. Issue 13's learning curve (lever-pull, time-aware, 500
     updates): held-out model loss 0.126 / 0.079 / 0.053 with 12 / 37 / 74 training episodes, still
     falling, so more helps; 100 is what one task costs to record inside the main job's budget
-    (1.25 M rows at h = 0.5 ms: about 2 minutes on 2 idle cores, 4.3 on a loaded machine)."""
+    (1.25 M rows at h = 0.5 ms: lever-pull 47 s on 2 idle cores with the vectorised labels, about
+    2 minutes before them)."""
     physics_dt: Seconds = 0.0005
     """Physics step h, in [0.5ms, 2.5ms]."""
     episode_length: Seconds = 6.25

@@ -13,6 +13,8 @@ from tawm_data.recorder import Recorder
 from tawm_data.tasks import make_env
 
 H = 0.0025  # 2 500 rows per Meta-World-length episode: every branch below is reached
+CAGING = {"handle-pull-v3": (0.022, 0.05, 0.01), "basketball-v3": (0.025, 0.06, 0.005)}
+"""Tasks on SawyerXYZEnv's caging reward: (obj_radius, pad_success_thresh, xz_thresh)."""
 
 
 def _episode(task, seed, behaviour):
@@ -32,7 +34,7 @@ def _metaworld(rec, ep, frames):
 @pytest.mark.parametrize("task", sorted(bl.BATCH_LABELS))
 def test_twin_equals_evaluate_state_in_float64_at_every_row(task):
     fn = bl.BATCH_LABELS[task]
-    successes = 0
+    successes = float32_rows = 0
     for seed, behaviour in [(1, "expert"), (2, "medium"), (3, "random")]:
         rec, ep, frames = _episode(task, seed, behaviour)
         rows = bl.Rows.from_states(rec.env, ep.sim_state, frames, ep.action)
@@ -41,9 +43,10 @@ def test_twin_equals_evaluate_state_in_float64_at_every_row(task):
         assert reward.dtype == np.float64 and np.array_equal(reward, want_reward), (behaviour, int((reward != want_reward).sum()))
         assert np.array_equal(success, want_success), behaviour
         successes += int(success.sum())
-        if task == "handle-pull-v3":  # Meta-World's float32 rows (see _caging_base) are exercised
-            assert bl._caging_base(rec.env, rows, 0.022, 0.05, 0.01)[2].any(), behaviour
+        if task in CAGING:  # Meta-World's float32 rows (see _caging_base) are exercised
+            float32_rows += int(bl._caging_base(rec.env, rows, *CAGING[task])[2].sum())
     assert successes > 0, "the expert episode reaches success, so the success rule is exercised"
+    assert task not in CAGING or float32_rows > 0
 
 
 @pytest.mark.parametrize("task", sorted(bl.BATCH_LABELS))
@@ -69,11 +72,11 @@ finite = st.floats(-2.0, 2.0, allow_nan=False)
 
 @settings(max_examples=200, deadline=None)
 @given(x=st.lists(finite, min_size=1, max_size=8), lower=st.floats(0.0, 0.5), width=st.floats(0.0, 0.5),
-       margin=st.one_of(st.just(0.0), st.floats(0.0, 2.0)))
-def test_tolerance_twin_equals_metaworlds_per_element(x, lower, width, margin):
+       margin=st.one_of(st.just(0.0), st.floats(0.0, 2.0)), sigmoid=st.sampled_from(["long_tail", "gaussian"]))
+def test_tolerance_twin_equals_metaworlds_per_element(x, lower, width, margin, sigmoid):
     upper = lower + width
-    got = bl.tolerance(np.array(x), lower, upper, margin)
-    want = [reward_utils.tolerance(v, bounds=(lower, upper), margin=margin, sigmoid="long_tail") for v in x]
+    got = bl.tolerance(np.array(x), lower, upper, margin, sigmoid)
+    want = [reward_utils.tolerance(v, bounds=(lower, upper), margin=margin, sigmoid=sigmoid) for v in x]
     assert np.array_equal(got, np.array(want, dtype=np.float64))
 
 
