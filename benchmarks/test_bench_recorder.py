@@ -50,7 +50,7 @@ def _metaworld_loop(env, n):
 
 @pytest.mark.benchmark
 @pytest.mark.parametrize("task", ["assembly-v3", "sweep-into-v3", "lever-pull-v3", "handle-pull-v3", "faucet-open-v3",
-                                  "basketball-v3"])
+                                  "basketball-v3", "hammer-v3"])
 @pytest.mark.parametrize("behaviour", ["random", "expert"])
 @pytest.mark.parametrize("schedule", [CollectConfig.schedule, "mixed"])
 def test_recorder_rows_per_second_vs_raw_mj_step(benchmark, task, behaviour, schedule):

@@ -1,7 +1,7 @@
 """Meta-World's reward and success for a whole episode at once (docs/design.md §3, issue 17).
 
 ``evaluate_state`` costs ~160 µs a row in Python (four ``tolerance`` calls, norms, property
-lookups), 80 % of a recording. For the default tasks (and faucet-open, basketball) this module
+lookups), 80 % of a recording. For the default tasks (and faucet-open, basketball, hammer) this module
 computes the same v2 reward formulas over arrays of the positions they read: the recorder copies
 those (finger sites, pads) while it steps, as it does the frame's rows; :meth:`Rows.from_states` instead sets each row's state
 and runs ``mj_kinematics`` (the positions are kinematic; ``mj_forward`` computes them the same way
@@ -15,7 +15,7 @@ Three details make the arrays agree bit for bit with Meta-World's scalar code:
   calls the same ``pow`` per element, not ``np.square``.
 - ``np.linalg.norm`` of a vector is ``sqrt(x.dot(x))`` through BLAS, whose summation order may
   depend on the CPU, so ``_norm`` calls the same ``dot`` per row.
-- The caging term of handle-pull and basketball is float32 arithmetic on some rows (see
+- The caging term of handle-pull, basketball and hammer is float32 arithmetic on some rows (see
   :func:`_caging_base`).
 """
 
@@ -93,7 +93,7 @@ class Rows:
         q0 = mujoco.mj_stateSize(env.model, mujoco.mjtState.mjSTATE_TIME)  # the state vector: time, qpos, ...
         self.qpos = np.asarray(states, dtype=np.float64)[1:, q0 : q0 + env.model.nq]
         frames = np.asarray(frames, dtype=np.float64)[1:]
-        self.gripper_open, self.hand, self.obj = frames[:, 3], frames[:, :3], frames[:, 4:7]
+        self.frame, self.gripper_open, self.hand, self.obj = frames, frames[:, 3], frames[:, :3], frames[:, 4:7]
         self.action = np.asarray(actions, dtype=np.float32)[:-1]  # row j is reached under a_{j-1}
 
     @classmethod
@@ -131,22 +131,23 @@ def _lever_pull(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
     return 10.0 * hamacher(ready_to_lift, in_place), lever_error <= np.pi / 24
 
 
-def _caging_base(env: Any, r: Rows, obj_radius: float, pad_success_thresh: float, xz_thresh: float
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _caging_base(env: Any, r: Rows, obj_radius: float, pad_success_thresh: float, xz_thresh: float,
+                 obj: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """SawyerXYZEnv._gripper_caging_reward (desired effort 1, high density).
 
     Returns the value in float64 and in float32 and where Meta-World computes it in float32:
     its ``gripper_closed`` is a float32 scalar when 0 < a[3] <= 1 (a Python 0 or 1.0 otherwise),
     and under NumPy 2's promotion the Python floats it meets are then rounded to float32.
     """
+    obj = r.obj if obj is None else obj
     pad_y = np.stack([r.left_pad[:, 1], r.right_pad[:, 1]], axis=1)
-    pad_to_obj = np.abs(pad_y - r.obj[:, 1:2])
+    pad_to_obj = np.abs(pad_y - obj[:, 1:2])
     margin = np.abs(np.abs(pad_y - env.obj_init_pos[1]) - pad_success_thresh)
     caging_lr = [tolerance(pad_to_obj[:, i], obj_radius, pad_success_thresh, margin[:, i]) for i in range(2)]
     caging_y = hamacher(*caging_lr)
     xz = [0, 2]
     xz_margin = np.linalg.norm(env.obj_init_pos[xz] - env.init_tcp[xz]) - xz_thresh
-    caging_xz = tolerance(_norm(r.tcp[:, xz] - r.obj[:, xz]), 0, xz_thresh, xz_margin)
+    caging_xz = tolerance(_norm(r.tcp[:, xz] - obj[:, xz]), 0, xz_thresh, xz_margin)
     caging = hamacher(caging_y, caging_xz)
     grip = r.action[:, -1]
     gripping = np.where(caging > 0.97, np.clip(grip, 0, 1).astype(np.float64), 0.0)
@@ -187,6 +188,25 @@ def _basketball(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
     reward32 = hamacher(grasped32, in_place.astype(np.float32))
     reward = np.where(in_float32, reward32.astype(np.float64), reward64)
     return np.where(target_to_obj < radius, 10.0, reward), target_to_obj <= radius
+
+
+def _hammer(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
+    """SawyerHammerEnvV3.compute_reward (v2) and its success, the nail's joint past 0.09."""
+    hammer = r.obj
+    head = hammer + np.array([0.16, 0.06, 0.0])
+    threshed = hammer.copy()  # the handle's x snaps to the hand's within half its length
+    close = np.abs(hammer[:, 0] - r.hand[:, 0]) < type(env).HAMMER_HANDLE_LENGTH / 2.0
+    threshed[close, 0] = r.hand[close, 0]
+    quat = np.maximum(1.0 - _norm(r.frame[:, 7:11] - np.array([1.0, 0.0, 0.0, 0.0])) / 0.4, 0.0)
+    grab64, grab32, in_float32 = _caging_base(env, r, obj_radius=0.015, pad_success_thresh=0.02, xz_thresh=0.01,
+                                              obj=threshed)
+    in_place = 0.1 * (head[:, 2] > 0.02).astype(np.float64) + 0.9 * tolerance(_norm(env._target_pos - head), 0, 0.02, 0.2)
+    reward64 = (2.0 * grab64 + 6.0 * in_place) * quat
+    reward32 = (2.0 * grab32 + (6.0 * in_place).astype(np.float32)) * quat.astype(np.float32)
+    reward = np.where(in_float32, reward32.astype(np.float64), reward64)
+    m = env.model
+    success = r.qpos[:, m.jnt_qposadr[m.joint("NailSlideJoint").id]] > 0.09
+    return np.where(success & (reward > 5.0), 10.0, reward), success
 
 
 def _sweep_caging(env: Any, r: Rows, obj_radius: float) -> np.ndarray:
@@ -245,6 +265,7 @@ BATCH_LABELS: dict[str, Callable[[Any, Rows], tuple[np.ndarray, np.ndarray]]] = 
     "sweep-into-v3": _sweep_into,
     "faucet-open-v3": _faucet_open,
     "basketball-v3": _basketball,
+    "hammer-v3": _hammer,
 }
 """Tasks with a vectorised twin of their v2 reward."""
 
