@@ -3,7 +3,7 @@
 Run: ``bash scripts/bench.sh benchmarks/test_bench_recorder.py``. Goals: recorder rows/s >= 0.5x
 raw ``mj_step`` steps/s per core (issue 2; about 10x Meta-World's ``env.step`` at frame_skip 1);
 with the reward/success labels >= 0.35x (issue 17). Tasks with a vectorised reward twin
-(tawm_data.batch_labels: the default tasks) label an episode at once; the others call Meta-World's
+(tawm_data.batch_labels: the paper's nine) label an episode at once; the others (reach here) call Meta-World's
 ``evaluate_state`` per row. Both labelled rates are reported, so the report shows what the twin gives.
 """
 
@@ -50,7 +50,7 @@ def _metaworld_loop(env, n):
 
 @pytest.mark.benchmark
 @pytest.mark.parametrize("task", ["assembly-v3", "sweep-into-v3", "lever-pull-v3", "handle-pull-v3", "faucet-open-v3",
-                                  "basketball-v3", "hammer-v3"])
+                                  "basketball-v3", "hammer-v3", "pick-out-of-hole-v3", "box-close-v3", "reach-v3"])
 @pytest.mark.parametrize("behaviour", ["random", "expert"])
 @pytest.mark.parametrize("schedule", [CollectConfig.schedule, "mixed"])
 def test_recorder_rows_per_second_vs_raw_mj_step(benchmark, task, behaviour, schedule):

@@ -1,11 +1,11 @@
 """Meta-World's reward and success for a whole episode at once (docs/design.md §3, issue 17).
 
 ``evaluate_state`` costs ~160 µs a row in Python (four ``tolerance`` calls, norms, property
-lookups), 80 % of a recording. For the default tasks (and faucet-open, basketball, hammer) this module
+lookups), 80 % of a recording. For the paper's nine tasks (the defaults among them) this module
 computes the same v2 reward formulas over arrays of the positions they read: the recorder copies
-those (finger sites, pads) while it steps, as it does the frame's rows; :meth:`Rows.from_states` instead sets each row's state
-and runs ``mj_kinematics`` (the positions are kinematic; ``mj_forward`` computes them the same way
-first). Equality with ``evaluate_state`` at every row, in float64, is tested in
+those (finger and task sites, pads) while it steps, as it does the frame's rows;
+:meth:`Rows.from_states` instead sets each row's state and runs ``mj_kinematics`` (the positions
+are kinematic; ``mj_forward`` computes them the same way first). Equality with ``evaluate_state`` at every row, in float64, is tested in
 ``tests/tawm_data/test_batch_labels.py``; other tasks keep the per-row path.
 
 Three details make the arrays agree bit for bit with Meta-World's scalar code:
@@ -15,8 +15,8 @@ Three details make the arrays agree bit for bit with Meta-World's scalar code:
   calls the same ``pow`` per element, not ``np.square``.
 - ``np.linalg.norm`` of a vector is ``sqrt(x.dot(x))`` through BLAS, whose summation order may
   depend on the CPU, so ``_norm`` calls the same ``dot`` per row.
-- The caging term of handle-pull, basketball and hammer is float32 arithmetic on some rows (see
-  :func:`_caging_base`).
+- The caging term (handle-pull, basketball, hammer, pick-out-of-hole, assembly) is float32
+  arithmetic on some rows (see :func:`_caging_base`).
 """
 
 from __future__ import annotations
@@ -71,24 +71,31 @@ def hamacher(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 _SITES, _BODIES = ("rightEndEffector", "leftEndEffector"), ("leftpad", "rightpad")
+_EXTRA_SITES = {"assembly-v3": ("RoundNut",)}
+"""Sites a task's reward reads beyond the two fingers."""
 
 
 def label_rows(task: str, env: Any) -> dict[str, list[int]]:
     """The simulator rows a task's twin reads, for the recorder's gatherer (none without a twin)."""
-    return _rows(env) if task in BATCH_LABELS else {}
+    return _rows(task, env) if task in BATCH_LABELS else {}
 
 
-def _rows(env: Any) -> dict[str, list[int]]:
+def _sites(task: str) -> tuple[str, ...]:
+    return _SITES + _EXTRA_SITES.get(task, ())
+
+
+def _rows(task: str, env: Any) -> dict[str, list[int]]:
     m = env.model
-    return {"site_xpos": [m.site(n).id for n in _SITES], "xpos": [m.body(n).id for n in _BODIES]}
+    return {"site_xpos": [m.site(n).id for n in _sites(task)], "xpos": [m.body(n).id for n in _BODIES]}
 
 
 class Rows:
-    """What the rewards read at rows 1..N-1: the two finger sites, the two pads, qpos, frame, action."""
+    """What the rewards read at rows 1..N-1: sites (the two fingers first), the two pads, qpos, frame, action."""
 
-    def __init__(self, env: Any, fingers: np.ndarray, pads: np.ndarray, states: np.ndarray, frames: np.ndarray,
-                 actions: np.ndarray) -> None:
-        self.tcp = (fingers[:, 0] + fingers[:, 1]) / 2.0  # SawyerXYZEnv.tcp_center
+    def __init__(self, env: Any, task: str, sites: np.ndarray, pads: np.ndarray, states: np.ndarray,
+                 frames: np.ndarray, actions: np.ndarray) -> None:
+        self.site = dict(zip(_sites(task), np.moveaxis(sites, 1, 0), strict=True))
+        self.tcp = (self.site["rightEndEffector"] + self.site["leftEndEffector"]) / 2.0  # SawyerXYZEnv.tcp_center
         self.left_pad, self.right_pad = pads[:, 0], pads[:, 1]
         q0 = mujoco.mj_stateSize(env.model, mujoco.mjtState.mjSTATE_TIME)  # the state vector: time, qpos, ...
         self.qpos = np.asarray(states, dtype=np.float64)[1:, q0 : q0 + env.model.nq]
@@ -97,11 +104,11 @@ class Rows:
         self.action = np.asarray(actions, dtype=np.float32)[:-1]  # row j is reached under a_{j-1}
 
     @classmethod
-    def from_states(cls, env: Any, states: np.ndarray, frames: np.ndarray, actions: np.ndarray) -> Rows:
+    def from_states(cls, env: Any, task: str, states: np.ndarray, frames: np.ndarray, actions: np.ndarray) -> Rows:
         """Set each row's state and run ``mj_kinematics`` (the positions these rewards read are
         kinematic; ``mj_forward`` recomputes them bit-identically first)."""
         m, d = env.model, env.data
-        rows = _rows(env)
+        rows = _rows(task, env)
         n = len(states) - 1
         # Whole-array copies per row, indexed afterwards: cheaper than gathers per row.
         site_xpos, xpos = np.empty((n, m.nsite, 3)), np.empty((n, m.nbody, 3))
@@ -109,14 +116,15 @@ class Rows:
             mujoco.mj_setState(m, d, states[j + 1], STATE_SPEC)
             mujoco.mj_kinematics(m, d)
             site_xpos[j], xpos[j] = d.site_xpos, d.xpos
-        return cls(env, site_xpos[:, rows["site_xpos"]], xpos[:, rows["xpos"]], states, frames, actions)
+        return cls(env, task, site_xpos[:, rows["site_xpos"]], xpos[:, rows["xpos"]], states, frames, actions)
 
     @classmethod
-    def from_gathered(cls, env: Any, gatherer: Any, states: np.ndarray, frames: np.ndarray, actions: np.ndarray) -> Rows:
+    def from_gathered(cls, env: Any, task: str, gatherer: Any, states: np.ndarray, frames: np.ndarray,
+                      actions: np.ndarray) -> Rows:
         """The rows the recorder's gatherer copied while stepping (no second pass)."""
-        rows, n = _rows(env), len(states)
-        fingers, pads = gatherer.gathered("site_xpos", rows["site_xpos"], n), gatherer.gathered("xpos", rows["xpos"], n)
-        return cls(env, fingers[1:], pads[1:], states, frames, actions)
+        rows, n = _rows(task, env), len(states)
+        sites, pads = gatherer.gathered("site_xpos", rows["site_xpos"], n), gatherer.gathered("xpos", rows["xpos"], n)
+        return cls(env, task, sites[1:], pads[1:], states, frames, actions)
 
 
 def _lever_pull(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
@@ -132,12 +140,14 @@ def _lever_pull(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _caging_base(env: Any, r: Rows, obj_radius: float, pad_success_thresh: float, xz_thresh: float,
-                 obj: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """SawyerXYZEnv._gripper_caging_reward (desired effort 1, high density).
+                 obj: np.ndarray | None = None, effort: float = 1.0,
+                 reach_radius: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """SawyerXYZEnv._gripper_caging_reward: high density, or medium density with ``reach_radius``
+    (its object_reach_radius); ``effort``: its desired gripper effort.
 
     Returns the value in float64 and in float32 and where Meta-World computes it in float32:
-    its ``gripper_closed`` is a float32 scalar when 0 < a[3] <= 1 (a Python 0 or 1.0 otherwise),
-    and under NumPy 2's promotion the Python floats it meets are then rounded to float32.
+    its ``gripper_closed`` is a float32 scalar when 0 < a[3] <= effort (a Python 0 or 1.0
+    otherwise), and under NumPy 2's promotion the Python floats it meets are then rounded to float32.
     """
     obj = r.obj if obj is None else obj
     pad_y = np.stack([r.left_pad[:, 1], r.right_pad[:, 1]], axis=1)
@@ -150,11 +160,17 @@ def _caging_base(env: Any, r: Rows, obj_radius: float, pad_success_thresh: float
     caging_xz = tolerance(_norm(r.tcp[:, xz] - obj[:, xz]), 0, xz_thresh, xz_margin)
     caging = hamacher(caging_y, caging_xz)
     grip = r.action[:, -1]
-    gripping = np.where(caging > 0.97, np.clip(grip, 0, 1).astype(np.float64), 0.0)
-    value64 = (hamacher(caging, gripping) + caging) / 2
+    gripping = np.where(caging > 0.97, np.clip(grip.astype(np.float64), 0, effort) / effort, 0.0)
     caging32 = caging.astype(np.float32)
-    value32 = (hamacher(caging32, grip) + caging32) / 2
-    return value64, value32, (caging > 0.97) & (grip > 0) & (grip <= 1)
+    if reach_radius is None:
+        value64 = (hamacher(caging, gripping) + caging) / 2
+        value32 = (hamacher(caging32, grip / np.float32(effort)) + caging32) / 2
+    else:
+        reach_margin = abs(np.linalg.norm(env.obj_init_pos - env.init_tcp) - reach_radius)
+        reach = tolerance(_norm(obj - r.tcp), 0, reach_radius, reach_margin)
+        value64 = (hamacher(caging, gripping) + reach) / 2
+        value32 = (hamacher(caging32, grip / np.float32(effort)) + reach.astype(np.float32)) / 2
+    return value64, value32, (caging > 0.97) & (grip > 0) & (grip <= effort)
 
 
 def _handle_pull(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
@@ -207,6 +223,69 @@ def _hammer(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
     m = env.model
     success = r.qpos[:, m.jnt_qposadr[m.joint("NailSlideJoint").id]] > 0.09
     return np.where(success & (reward > 5.0), 10.0, reward), success
+
+
+def _pick_out_of_hole(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
+    """SawyerPickOutOfHoleEnvV3.compute_reward (v2) and its success, obj_to_target <= 0.07."""
+    target, init = env._target_pos, env.obj_init_pos
+    obj_to_target, tcp_to_obj = _norm(r.obj - target), _norm(r.obj - r.tcp)
+    radius = _norm(r.tcp[:, :2] - init[:2])  # the floor is a funnel around the initial object
+    with np.errstate(invalid="ignore", divide="ignore"):
+        floor = np.where(radius <= 0.03, 0.0, 0.015 * np.log(radius - 0.03) + 0.15)
+    above_floor = np.where(r.tcp[:, 2] >= floor, 1.0, tolerance(np.maximum(floor - r.tcp[:, 2], 0.0), 0.0, 0.01, 0.02))
+    grasped64, grasped32, in_float32 = _caging_base(env, r, obj_radius=0.015, pad_success_thresh=0.02, xz_thresh=0.03,
+                                                    effort=0.1)
+    in_place = tolerance(obj_to_target, 0, 0.02, float(np.linalg.norm(init - target)))
+    grasp = (tcp_to_obj < 0.04) & (r.obj[:, 2] - 0.02 > init[2]) & ~(r.gripper_open < 0.33)
+    bonus = 1.0 + 5.0 * hamacher(in_place, above_floor)
+    reward64 = hamacher(grasped64, in_place)
+    reward32 = hamacher(grasped32, in_place.astype(np.float32))
+    reward64 = np.where(grasp, reward64 + bonus, reward64)
+    reward32 = np.where(grasp, reward32 + bonus.astype(np.float32), reward32)
+    reward = np.where(in_float32, reward32.astype(np.float64), reward64)
+    return np.where(obj_to_target < env.TARGET_RADIUS, 10.0, reward), obj_to_target <= 0.07
+
+
+def _box_close(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
+    """SawyerBoxCloseEnvV3.compute_reward (v2) and its success, the lid within 0.08 of the box."""
+    grab = ((np.clip(r.action[:, 3], -1, 1) + 1.0) / 2.0).clip(0.0, 1.0).astype(np.float64)  # float32, as there
+    quat = np.maximum(1.0 - _norm(r.frame[:, 7:11] - np.array([0.707, 0, 0, 0.707])) / 0.2, 0.0)
+    hand, lid = r.hand, r.obj + np.array([0.0, 0.0, 0.02])
+    radius = _norm(hand[:, :2] - lid[:, :2])  # the floor is a funnel around the lid's handle
+    with np.errstate(invalid="ignore", divide="ignore"):
+        floor = np.where(radius <= 0.02, 0.0, 0.04 * np.log(radius - 0.02) + 0.4)
+    above_floor = np.where(hand[:, 2] >= floor, 1.0, tolerance(floor - hand[:, 2], 0.0, 0.01, floor / 2.0))
+    ready_to_lift = hamacher(above_floor, tolerance(_norm(hand - lid), 0, 0.02, 0.5))
+    lifted = 0.2 * (lid[:, 2] > 0.04).astype(np.float64) + 0.8 * tolerance(
+        _norm((env._target_pos - lid) * np.array([1.0, 1.0, 3.0])), 0, 0.05, 0.25)
+    reward = 2.0 * hamacher(grab, ready_to_lift) + 8.0 * lifted
+    success = _norm(r.obj - env._target_pos) < 0.08
+    return np.where(success, 10.0, reward) * quat, success
+
+
+def _assembly(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
+    """SawyerNutAssemblyEnvV3.compute_reward (v2) and its success, the nut aligned over the peg."""
+    wrench = r.obj
+    threshed = wrench.copy()  # the handle's x snaps to the hand's within half its length
+    close = np.abs(wrench[:, 0] - r.hand[:, 0]) < type(env).WRENCH_HANDLE_LENGTH / 2.0
+    threshed[close, 0] = r.hand[close, 0]
+    quat = np.maximum(1.0 - _norm(r.frame[:, 7:11] - np.array([0.707, 0, 0, 0.707])) / 0.4, 0.0)
+    grab64, grab32, in_float32 = _caging_base(env, r, obj_radius=0.015, pad_success_thresh=0.02, xz_thresh=0.01,
+                                              obj=threshed, reach_radius=0.01)
+    center = r.site["RoundNut"]
+    pos_error = env._target_pos - center
+    radius = _norm(pos_error[:, :2])
+    success = (radius < 0.02) & (pos_error[:, 2] > 0.0)
+    threshold = np.where(success, 0.02, 0.01)  # the funnel widens once the nut is on the peg
+    with np.errstate(invalid="ignore", divide="ignore"):
+        height = np.where(radius > threshold, 0.02 * np.log(radius - threshold) + 0.2, 0.0)
+    pos_error[:, 2] = height - center[:, 2]
+    lifted = (center[:, 2] > 0.02) | (radius < threshold)
+    in_place = 0.1 * lifted.astype(np.float64) + 0.9 * tolerance(_norm(pos_error * np.array([1.0, 1.0, 3.0])), 0, 0.02, 0.4)
+    reward64 = (2.0 * grab64 + 6.0 * in_place) * quat
+    reward32 = (2.0 * grab32 + (6.0 * in_place).astype(np.float32)) * quat.astype(np.float32)
+    reward = np.where(in_float32, reward32.astype(np.float64), reward64)
+    return np.where(success, 10.0, reward), success
 
 
 def _sweep_caging(env: Any, r: Rows, obj_radius: float) -> np.ndarray:
@@ -266,8 +345,11 @@ BATCH_LABELS: dict[str, Callable[[Any, Rows], tuple[np.ndarray, np.ndarray]]] = 
     "faucet-open-v3": _faucet_open,
     "basketball-v3": _basketball,
     "hammer-v3": _hammer,
+    "pick-out-of-hole-v3": _pick_out_of_hole,
+    "box-close-v3": _box_close,
+    "assembly-v3": _assembly,
 }
-"""Tasks with a vectorised twin of their v2 reward."""
+"""Tasks with a vectorised twin of their v2 reward: the TAWM paper's nine."""
 
 
 def batch_label(task: str, env: Any, states: np.ndarray, frames: np.ndarray, actions: np.ndarray,
@@ -283,7 +365,7 @@ def batch_label(task: str, env: Any, states: np.ndarray, frames: np.ndarray, act
     reward = np.full(len(states), np.nan, dtype=np.float32)
     success = np.zeros(len(states), dtype=bool)
     if len(states) > 1:
-        rows = (Rows.from_gathered(env, gatherer, states, frames, actions) if gatherer is not None
-                else Rows.from_states(env, states, frames, actions))
+        rows = (Rows.from_gathered(env, task, gatherer, states, frames, actions) if gatherer is not None
+                else Rows.from_states(env, task, states, frames, actions))
         reward[1:], success[1:] = BATCH_LABELS[task](env, rows)
     return reward, success

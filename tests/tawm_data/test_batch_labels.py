@@ -13,8 +13,9 @@ from tawm_data.recorder import Recorder
 from tawm_data.tasks import make_env
 
 H = 0.0025  # 2 500 rows per Meta-World-length episode: every branch below is reached
-CAGING = {"handle-pull-v3": (0.022, 0.05, 0.01), "basketball-v3": (0.025, 0.06, 0.005)}
-"""Tasks on SawyerXYZEnv's caging reward: (obj_radius, pad_success_thresh, xz_thresh)."""
+CAGING = {"handle-pull-v3": (0.022, 0.05, 0.01), "basketball-v3": (0.025, 0.06, 0.005),
+          "pick-out-of-hole-v3": (0.015, 0.02, 0.03, None, 0.1)}
+"""Tasks whose SawyerXYZEnv caging reward takes the object's frame position: its arguments."""
 
 
 def _episode(task, seed, behaviour):
@@ -37,7 +38,7 @@ def test_twin_equals_evaluate_state_in_float64_at_every_row(task):
     successes = float32_rows = 0
     for seed, behaviour in [(1, "expert"), (2, "medium"), (3, "random")]:
         rec, ep, frames = _episode(task, seed, behaviour)
-        rows = bl.Rows.from_states(rec.env, ep.sim_state, frames, ep.action)
+        rows = bl.Rows.from_states(rec.env, task, ep.sim_state, frames, ep.action)
         reward, success = fn(rec.env, rows)
         want_reward, want_success = _metaworld(rec, ep, frames)
         assert reward.dtype == np.float64 and np.array_equal(reward, want_reward), (behaviour, int((reward != want_reward).sum()))
@@ -93,5 +94,5 @@ def test_sweep_into_twin_follows_pads_that_are_not_live_views():
     env = rec.env
     assert bl._is_live(env, env.init_left_pad)
     env.init_left_pad, env.init_right_pad = np.array(env.init_left_pad), np.array(env.init_right_pad) + 0.01
-    reward, _ = bl.BATCH_LABELS["sweep-into-v3"](env, bl.Rows.from_states(env, ep.sim_state, frames, ep.action))
+    reward, _ = bl.BATCH_LABELS["sweep-into-v3"](env, bl.Rows.from_states(env, "sweep-into-v3", ep.sim_state, frames, ep.action))
     assert np.array_equal(reward, _metaworld(rec, ep, frames)[0])
