@@ -159,7 +159,7 @@ class Recorder:
         nine paper tasks' rewards read the simulator and the current frame, not the
         previous-frame block, so a transition at any Δt ending at row j has this label
         (``tests/tawm_data/test_resample.py`` checks it against the derived observations).
-        The default tasks take a vectorised twin of their reward (:mod:`tawm_data.batch_labels`),
+        The paper's nine tasks take a vectorised twin of their reward (:mod:`tawm_data.batch_labels`),
         from the rows ``gatherer`` copied while stepping when it was built with their label rows.
         """
         if gatherer is not None and not gatherer.copies(label_rows(self.task, self.env)):
