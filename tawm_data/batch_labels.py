@@ -103,6 +103,10 @@ class Rows:
         self.frame, self.gripper_open, self.hand, self.obj = frames, frames[:, 3], frames[:, :3], frames[:, 4:7]
         self.action = np.asarray(actions, dtype=np.float32)[:-1]  # row j is reached under a_{j-1}
 
+    def joint(self, env: Any, name: str) -> np.ndarray:
+        """A 1-dof joint's qpos at each row."""
+        return self.qpos[:, env.model.jnt_qposadr[env.model.joint(name).id]]
+
     @classmethod
     def from_states(cls, env: Any, task: str, states: np.ndarray, frames: np.ndarray, actions: np.ndarray) -> Rows:
         """Set each row's state and run ``mj_kinematics`` (the positions these rewards read are
@@ -133,7 +137,7 @@ def _lever_pull(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
     shoulder_to_lever = (r.hand + offset - r.obj) * scale
     shoulder_to_lever_init = (env.init_tcp + offset - env._lever_pos_init) * scale
     ready_to_lift = tolerance(_norm(shoulder_to_lever), 0, 0.02, np.linalg.norm(shoulder_to_lever_init))
-    lever_error = np.abs(-r.qpos[:, env.model.jnt_qposadr[env.model.joint("LeverAxis").id]] - np.pi / 2.0)
+    lever_error = np.abs(-r.joint(env, "LeverAxis") - np.pi / 2.0)
     target = env._target_pos
     in_place = tolerance(_norm(r.obj - target), 0, 0.04, float(np.linalg.norm(env._lever_pos_init - target)))
     return 10.0 * hamacher(ready_to_lift, in_place), lever_error <= np.pi / 24
@@ -173,6 +177,38 @@ def _caging_base(env: Any, r: Rows, obj_radius: float, pad_success_thresh: float
     return value64, value32, (caging > 0.97) & (grip > 0) & (grip <= effort)
 
 
+def _grasped_in_place(grasped64: np.ndarray, grasped32: np.ndarray, in_float32: np.ndarray, in_place: np.ndarray,
+                      bonus: np.ndarray, bonus_rows: np.ndarray) -> np.ndarray:
+    """``hamacher(grasped, in_place)``, plus ``bonus`` on ``bonus_rows``, in each row's dtype (see
+    :func:`_caging_base`): the handle-pull, basketball and pick-out-of-hole pattern."""
+    reward64 = hamacher(grasped64, in_place)
+    reward32 = hamacher(grasped32, in_place.astype(np.float32))
+    reward64 = np.where(bonus_rows, reward64 + bonus, reward64)
+    reward32 = np.where(bonus_rows, reward32 + bonus.astype(np.float32), reward32)
+    return np.where(in_float32, reward32.astype(np.float64), reward64)
+
+
+def _grab_and_place(grab64: np.ndarray, grab32: np.ndarray, in_float32: np.ndarray, in_place: np.ndarray,
+                    quat: np.ndarray) -> np.ndarray:
+    """``(2 grab + 6 in_place) * quat`` in each row's dtype: the hammer and assembly pattern."""
+    reward64 = (2.0 * grab64 + 6.0 * in_place) * quat
+    reward32 = (2.0 * grab32 + (6.0 * in_place).astype(np.float32)) * quat.astype(np.float32)
+    return np.where(in_float32, reward32.astype(np.float64), reward64)
+
+
+def _snap_x(obj: np.ndarray, hand: np.ndarray, half_length: float) -> np.ndarray:
+    """The handle's x snapped to the hand's within half its length (hammer, assembly)."""
+    out = obj.copy()
+    close = np.abs(obj[:, 0] - hand[:, 0]) < half_length
+    out[close, 0] = hand[close, 0]
+    return out
+
+
+def _quat_reward(r: Rows, ideal: list[float], scale: float) -> np.ndarray:
+    """``max(1 - |q - ideal| / scale, 0)`` of the object's quaternion (hammer, box-close, assembly)."""
+    return np.maximum(1.0 - _norm(r.frame[:, 7:11] - np.array(ideal)) / scale, 0.0)
+
+
 def _handle_pull(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
     """SawyerHandlePullEnvV3.compute_reward (v2) and its success, target_to_obj <= TARGET_RADIUS."""
     radius, target = env.TARGET_RADIUS, env._target_pos
@@ -180,12 +216,7 @@ def _handle_pull(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
     in_place = tolerance(target_to_obj, 0, radius, abs(target[2] - env.obj_init_pos[2]))
     grasped64, grasped32, in_float32 = _caging_base(env, r, obj_radius=0.022, pad_success_thresh=0.05, xz_thresh=0.01)
     near = (_norm(r.obj - r.tcp) < 0.035) & (r.gripper_open > 0) & (r.obj[:, 1] - 0.01 > env.obj_init_pos[2])
-    bonus = 1.0 + 5.0 * in_place
-    reward64 = hamacher(grasped64, in_place)
-    reward32 = hamacher(grasped32, in_place.astype(np.float32))
-    reward64 = np.where(near, reward64 + bonus, reward64)
-    reward32 = np.where(near, reward32 + bonus.astype(np.float32), reward32)
-    reward = np.where(in_float32, reward32.astype(np.float64), reward64)
+    reward = _grasped_in_place(grasped64, grasped32, in_float32, in_place, 1.0 + 5.0 * in_place, near)
     return np.where(target_to_obj < radius, 10.0, reward), target_to_obj <= radius
 
 
@@ -199,29 +230,18 @@ def _basketball(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
     grasped64, grasped32, in_float32 = _caging_base(env, r, obj_radius=0.025, pad_success_thresh=0.06, xz_thresh=0.005)
     near = (_norm(r.obj - r.tcp) < 0.035) & (r.gripper_open > 0) & (r.obj[:, 2] - 0.01 > env.obj_init_pos[2])
     grasped64, in_float32 = np.where(near, 1.0, grasped64), in_float32 & ~near  # a Python 1.0 there
-    reward64 = hamacher(grasped64, in_place)
-    reward64 = np.where(near, reward64 + (1.0 + 5.0 * in_place), reward64)
-    reward32 = hamacher(grasped32, in_place.astype(np.float32))
-    reward = np.where(in_float32, reward32.astype(np.float64), reward64)
+    reward = _grasped_in_place(grasped64, grasped32, in_float32, in_place, 1.0 + 5.0 * in_place, near)
     return np.where(target_to_obj < radius, 10.0, reward), target_to_obj <= radius
 
 
 def _hammer(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
     """SawyerHammerEnvV3.compute_reward (v2) and its success, the nail's joint past 0.09."""
-    hammer = r.obj
-    head = hammer + np.array([0.16, 0.06, 0.0])
-    threshed = hammer.copy()  # the handle's x snaps to the hand's within half its length
-    close = np.abs(hammer[:, 0] - r.hand[:, 0]) < type(env).HAMMER_HANDLE_LENGTH / 2.0
-    threshed[close, 0] = r.hand[close, 0]
-    quat = np.maximum(1.0 - _norm(r.frame[:, 7:11] - np.array([1.0, 0.0, 0.0, 0.0])) / 0.4, 0.0)
-    grab64, grab32, in_float32 = _caging_base(env, r, obj_radius=0.015, pad_success_thresh=0.02, xz_thresh=0.01,
-                                              obj=threshed)
+    head = r.obj + np.array([0.16, 0.06, 0.0])
+    threshed = _snap_x(r.obj, r.hand, type(env).HAMMER_HANDLE_LENGTH / 2.0)
+    grab = _caging_base(env, r, obj_radius=0.015, pad_success_thresh=0.02, xz_thresh=0.01, obj=threshed)
     in_place = 0.1 * (head[:, 2] > 0.02).astype(np.float64) + 0.9 * tolerance(_norm(env._target_pos - head), 0, 0.02, 0.2)
-    reward64 = (2.0 * grab64 + 6.0 * in_place) * quat
-    reward32 = (2.0 * grab32 + (6.0 * in_place).astype(np.float32)) * quat.astype(np.float32)
-    reward = np.where(in_float32, reward32.astype(np.float64), reward64)
-    m = env.model
-    success = r.qpos[:, m.jnt_qposadr[m.joint("NailSlideJoint").id]] > 0.09
+    reward = _grab_and_place(*grab, in_place, _quat_reward(r, [1.0, 0.0, 0.0, 0.0], 0.4))
+    success = r.joint(env, "NailSlideJoint") > 0.09
     return np.where(success & (reward > 5.0), 10.0, reward), success
 
 
@@ -238,18 +258,14 @@ def _pick_out_of_hole(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
     in_place = tolerance(obj_to_target, 0, 0.02, float(np.linalg.norm(init - target)))
     grasp = (tcp_to_obj < 0.04) & (r.obj[:, 2] - 0.02 > init[2]) & ~(r.gripper_open < 0.33)
     bonus = 1.0 + 5.0 * hamacher(in_place, above_floor)
-    reward64 = hamacher(grasped64, in_place)
-    reward32 = hamacher(grasped32, in_place.astype(np.float32))
-    reward64 = np.where(grasp, reward64 + bonus, reward64)
-    reward32 = np.where(grasp, reward32 + bonus.astype(np.float32), reward32)
-    reward = np.where(in_float32, reward32.astype(np.float64), reward64)
+    reward = _grasped_in_place(grasped64, grasped32, in_float32, in_place, bonus, grasp)
     return np.where(obj_to_target < env.TARGET_RADIUS, 10.0, reward), obj_to_target <= 0.07
 
 
 def _box_close(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
     """SawyerBoxCloseEnvV3.compute_reward (v2) and its success, the lid within 0.08 of the box."""
     grab = ((np.clip(r.action[:, 3], -1, 1) + 1.0) / 2.0).clip(0.0, 1.0).astype(np.float64)  # float32, as there
-    quat = np.maximum(1.0 - _norm(r.frame[:, 7:11] - np.array([0.707, 0, 0, 0.707])) / 0.2, 0.0)
+    quat = _quat_reward(r, [0.707, 0, 0, 0.707], 0.2)
     hand, lid = r.hand, r.obj + np.array([0.0, 0.0, 0.02])
     radius = _norm(hand[:, :2] - lid[:, :2])  # the floor is a funnel around the lid's handle
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -265,13 +281,9 @@ def _box_close(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
 
 def _assembly(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
     """SawyerNutAssemblyEnvV3.compute_reward (v2) and its success, the nut aligned over the peg."""
-    wrench = r.obj
-    threshed = wrench.copy()  # the handle's x snaps to the hand's within half its length
-    close = np.abs(wrench[:, 0] - r.hand[:, 0]) < type(env).WRENCH_HANDLE_LENGTH / 2.0
-    threshed[close, 0] = r.hand[close, 0]
-    quat = np.maximum(1.0 - _norm(r.frame[:, 7:11] - np.array([0.707, 0, 0, 0.707])) / 0.4, 0.0)
-    grab64, grab32, in_float32 = _caging_base(env, r, obj_radius=0.015, pad_success_thresh=0.02, xz_thresh=0.01,
-                                              obj=threshed, reach_radius=0.01)
+    threshed = _snap_x(r.obj, r.hand, type(env).WRENCH_HANDLE_LENGTH / 2.0)
+    grab = _caging_base(env, r, obj_radius=0.015, pad_success_thresh=0.02, xz_thresh=0.01, obj=threshed,
+                        reach_radius=0.01)
     center = r.site["RoundNut"]
     pos_error = env._target_pos - center
     radius = _norm(pos_error[:, :2])
@@ -282,9 +294,7 @@ def _assembly(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
     pos_error[:, 2] = height - center[:, 2]
     lifted = (center[:, 2] > 0.02) | (radius < threshold)
     in_place = 0.1 * lifted.astype(np.float64) + 0.9 * tolerance(_norm(pos_error * np.array([1.0, 1.0, 3.0])), 0, 0.02, 0.4)
-    reward64 = (2.0 * grab64 + 6.0 * in_place) * quat
-    reward32 = (2.0 * grab32 + (6.0 * in_place).astype(np.float32)) * quat.astype(np.float32)
-    reward = np.where(in_float32, reward32.astype(np.float64), reward64)
+    reward = _grab_and_place(*grab, in_place, _quat_reward(r, [0.707, 0, 0, 0.707], 0.4))
     return np.where(success, 10.0, reward), success
 
 
