@@ -13,6 +13,13 @@ the default path (``tawm_models.fused.enabled()``); ``fixed-fused`` and ``fixed-
 fixed-Δt update with the fused LayerNorm+Mish kernel forced on and off, so the report says whether
 the default is the faster path.
 Goals: fixed ≤ 1.5× its bound (issue 4), ≤ 2.0× (issue 17); time-aware/fixed ≤ 1.15 (Euler), ≤ 2.5 (RK4).
+
+``test_stacking_bound`` asks whether issue 17's stacked training (K models in one process) can pay
+here: it times the same update at batch 1. What a batch-1 update costs (Python, dispatch, autograd
+bookkeeping and matmuls too small to matter) is the most that stacking K models could share among
+them; whatever grows with the batch each model still pays alone. So ``t(256) / (t(256) − t(1))``
+bounds the models·updates/s that stacking gains over separate processes with perfect scaling, and
+the bound is generous (batch 1 still does some real arithmetic).
 """
 
 from __future__ import annotations
@@ -96,3 +103,28 @@ def test_report(threads):
         lines.append("the default update is above 2.0x its bound; where its time goes (torch.profiler, 3 updates):")
         lines.append(torch_profile_table(lambda: learner.update(batch)))
     print("\n".join(lines))
+
+
+def test_stacking_bound(threads):
+    """Issue 17's stacked-training goal (≥ 1.5× separate processes) against what this CPU allows."""
+    rows = []
+    for kind in ("fixed", "tawm-euler"):
+        learner, batch = _setup(kind)
+        one = SimpleNamespace(obs=batch.obs[:, :1], action=batch.action[:, :1], reward=batch.reward[:, :1],
+                              dt=batch.dt[:1])
+        for _ in range(2):
+            learner.update(batch)
+            learner.update(one)
+        full = sorted(_cpu_seconds(learner.update, batch) for _ in range(9))[4]
+        single = sorted(_cpu_seconds(learner.update, one) for _ in range(9))[4]
+        rows.append((kind, full, single, full / max(full - single, 1e-9)))
+    print(f"\nstacking bound, {threads} thread(s), CPU-time medians of 9 updates each (preset 1, horizon {H}):")
+    print(f"{'kind':12s} {'batch 256 ms':>12s} {'batch 1 ms':>10s} {'shared share':>12s} {'bound x':>7s}")
+    for kind, full, single, bound in rows:
+        print(f"{kind:12s} {1e3 * full:12.1f} {1e3 * single:10.1f} {single / full:12.0%} {bound:7.2f}")
+    best = max(r[3] for r in rows)
+    verdict = "reachable in principle" if best >= 1.5 else "unreachable on this CPU (stacking is not built)"
+    print(f"goal: stacked K models >= 1.5x separate processes: bound {best:.2f}x: {verdict}; the best arrangement of "
+          "separate processes here is one 1-thread process per core, so the 1-thread bound is the one that counts "
+          "(CPU time at 2 threads includes OpenMP's spin-waits)")
+    assert all(0 < r[2] < r[1] for r in rows), "a batch-1 update should cost less than a batch-256 one"
