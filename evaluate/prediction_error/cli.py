@@ -73,6 +73,12 @@ class PredictionErrorConfig:
     """Torch device for models: auto (CUDA if present, else CPU), cpu, cuda."""
     readout: str = "linear"
     """Latent -> frame readout fitted per latent model on the training split: linear or mlp."""
+    readout_anchor: Literal["start", "none"] = "start"
+    """What a latent model's predicted frame is: the observed start frame plus the readout's change,
+    s_0 + R(z_t) - R(z_0) (start, the default: exact at horizon 0, and a latent that does not move
+    predicts hold, so the score measures what the dynamics add rather than the readout's own bias;
+    chosen on validation episodes, issue 13), or the readout of the predicted latent, R(z_t) (none).
+    The readout floor is anchored the same way; the readout's own fit errors are reported either way."""
     adjust: Literal["round", "ceil"] = "round"
     """A fixed-Δt model's adjusted mode applies it round(Δt/Δt_train) times per step (default: the
     nearest reachable horizon) or ceil(Δt/Δt_train) times (the authors' planner)."""
@@ -170,7 +176,8 @@ def readout_rows(models: list, task: str) -> list[dict]:
             out.append({"model": m.name, "kind": m.kind, "mode": "", "task": task, "dt_ms": np.nan, "horizon": 0,
                         "horizon_ms": 0.0, "metric": f"readout_{split}_rmse", "group": "overall", "value": v,
                         "ci_low": np.nan, "ci_high": np.nan, "n": np.nan, "episodes": np.nan,
-                        "note": "; ".join(n for n in (f"readout={m.readout_kind}", getattr(m, "store_note", "")) if n)})
+                        "note": "; ".join(n for n in (f"readout={m.readout_kind}", f"anchor={m.anchor}",
+                                                      getattr(m, "store_note", "")) if n)})
     return out
 
 
@@ -208,7 +215,8 @@ def evaluate(cfg: PredictionErrorConfig) -> pd.DataFrame:
     ds = Dataset.load(cfg.store)
     from evaluate.prediction_error.models import load_models  # torch is only needed with models
 
-    models = load_models(cfg.models, ds, cfg.device, cfg.readout, cfg.allow_other_store, cfg.adjust)
+    models = load_models(cfg.models, ds, cfg.device, cfg.readout, cfg.allow_other_store, cfg.adjust,
+                         cfg.readout_anchor)
     train, test = _episodes(ds, cfg, models)
     grid, added = _grid(cfg, models)
     ks, unscored = {}, []

@@ -10,7 +10,9 @@ stopped at its best held-out error (the linear map itself included), so on held-
 never worse than ``linear``. Its error at horizon 0 (encode then decode, no dynamics) and at
 every horizon on the true states (``readout_rmse``, the readout's floor) are reported beside a
 dynamics-only error (``frame_rmse_dynamics``: readout of the prediction vs readout of the
-encoded truth), so readout and dynamics errors are never confused.
+encoded truth), so readout and dynamics errors are never confused. By default (``anchor`` start)
+every frame is read relative to the observed start frame, s_0 + R(z_t) - R(z_0): horizon 0 is then
+exact and the readout's bias cancels, so what is scored is the change the dynamics predict.
 
 In latent space each model is compared with its own trivial predictors: *latent hold* (the
 encoding of the start) and *latent constant velocity* (z_0 + m·(z_0 - z_-1), z_-1 the encoding
@@ -47,8 +49,10 @@ class LatentModelPredictor:
     """Open-loop latent rollouts of a TD-MPC2-style world model, read out to frames."""
 
     def __init__(self, path: Path, ckpt: dict, model, device: torch.device, readout: str = "linear",
-                 adjust: str = "round") -> None:
-        self.model, self.device, self.readout_kind, self.adjust = model, device, readout, adjust
+                 adjust: str = "round", anchor: str = "start") -> None:
+        if anchor not in ("none", "start"):
+            raise UserError(f"unknown --readout-anchor {anchor!r}: use none or start")
+        self.model, self.device, self.readout_kind, self.adjust, self.anchor = model, device, readout, adjust, anchor
         self.name = path.parent.parent.name if path.suffix == ".pt" else path.name
         self.kind = model.kind
         self.test_episodes = ckpt["dataset"]["split"]["test"]
@@ -109,15 +113,18 @@ class LatentModelPredictor:
         dt = None if self.train_dt is not None else torch.full((len(start),), k * ds.physics_dt, device=dev)
         z = z0 = self.encode(ds.obs_at(start, kk))
         velocity = z0 - self.encode(ds.obs_at(np.maximum(start - k, ds.starts[ds.episode_of_row[start]]), kk))
-        frames, truth_frames, rewards, latent, lat_hold, lat_cv = [self.frames(z)], [self.frames(z)], [], [], [], []
+        # --readout-anchor start: every frame is read relative to the observed start frame
+        offset = ds.frame[start].astype(np.float64) - self.frames(z0) if self.anchor == "start" else 0.0
+        first = self.frames(z) + offset
+        frames, truth_frames, rewards, latent, lat_hold, lat_cv = [first], [first], [], [], [], []
         for step in range(horizon):
             a = torch.as_tensor(ds.action[rows[step]], device=dev)
             for _ in range(self.repeats(k)):
                 z_prev, z = z, m.dynamics(z, a, dt)
             r = m.predict_reward(z_prev, a, dt, z)  # the step's reward is its last application's
             truth = self.encode(ds.obs_at(rows[step + 1], kk))
-            frames.append(self.frames(z))
-            truth_frames.append(self.frames(truth))
+            frames.append(self.frames(z) + offset)
+            truth_frames.append(self.frames(truth) + offset)
             rewards.append(r.reshape(-1).double().cpu().numpy())
             for out, guess in ((latent, z), (lat_hold, z0), (lat_cv, z0 + (step + 1) * velocity)):
                 out.append(((guess - truth) ** 2).mean(-1).double().cpu().numpy())
@@ -213,10 +220,11 @@ def _fit_mlp(z, y, zc, yc, scale, linear) -> nn.Module:
 
 
 def load_models(paths: list[Path], ds: Dataset, device: str, readout: str = "linear",
-                allow_other_store: bool = False, adjust: str = "round") -> list:
+                allow_other_store: bool = False, adjust: str = "round", anchor: str = "start") -> list:
     """Predictors for the given checkpoints; refuses ones trained on another task or layout, and
     (unless ``allow_other_store``, then noted in ``store_note``) on another store.
-    ``adjust``: the adjusted mode's rule for fixed-Δt models (round or ceil)."""
+    ``adjust``: the adjusted mode's rule for fixed-Δt models (round or ceil); ``anchor``: how
+    latent models' frames are read out (none or start, ``PredictionErrorConfig.readout_anchor``)."""
     if not paths:
         return []
     from tawm_models.checkpoint import load_checkpoint, load_world_model, other_store_note
@@ -241,7 +249,7 @@ def load_models(paths: list[Path], ds: Dataset, device: str, readout: str = "lin
 
             pred = Mts3Predictor(Path(path), ckpt, dev)
         else:
-            pred = LatentModelPredictor(Path(path), ckpt, model, dev, readout, adjust)
+            pred = LatentModelPredictor(Path(path), ckpt, model, dev, readout, adjust, anchor)
         pred._h, pred.store_note = ds.physics_dt, store_note
         out.append(pred)
     names = [p.name for p in out]

@@ -113,9 +113,11 @@ def _readout(df: pd.DataFrame) -> list[str]:
         fit = df[(df.model == m.model) & df.metric.str.startswith("readout_") & df.dt_ms.isna()]
         get = dict(zip(fit.metric, fit.value, strict=True))
         h0 = df[(df.model == m.model) & (df.metric == "frame_rmse") & (df.group == "overall") & (df.horizon == 0)]
+        notes = " ".join(fit.note.dropna())
+        h0_text = "0 (anchored: frames are read relative to the observed start)" if "anchor=start" in notes \
+            else f"{h0.value.mean():.3f}"
         rows.append({"model": m.model, "train": f"{get.get('readout_train_rmse', np.nan):.3f}",
-                     "held-out": f"{get.get('readout_heldout_rmse', np.nan):.3f}",
-                     "test (H = 0)": f"{h0.value.mean():.3f}"})
+                     "held-out": f"{get.get('readout_heldout_rmse', np.nan):.3f}", "test (H = 0)": h0_text})
     kind = sorted({n.split(";")[0] for n in df[df.metric == "readout_train_rmse"].note.dropna()})
     return ["## Readout error (encode then decode, no dynamics)", "",
             f"Readout {', '.join(kind) or ''}: fitted on part of the training episodes, checked on the rest "

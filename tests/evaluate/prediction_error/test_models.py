@@ -38,7 +38,7 @@ def ds(small_store):
 
 def _predictor(model):
     ckpt = {"dataset": {"split": {"test": [0]}}}
-    pred = LatentModelPredictor(__import__("pathlib").Path("runs/x"), ckpt, model, torch.device("cpu"))
+    pred = LatentModelPredictor(__import__("pathlib").Path("runs/x"), ckpt, model, torch.device("cpu"), anchor="none")
     pred._h = 0.0005
     pred.readout = lambda z: z.double()
     return pred
@@ -70,6 +70,30 @@ def test_the_authors_ceil_rule_in_the_adjusted_mode(ds, dt_ms, expected_calls):
     start = np.flatnonzero(ds.sequence_mask(k, 3))[:5]
     pred.rollout(ds, start, k, 3)
     assert model.calls == 3 * expected_calls
+
+
+def test_the_start_anchor_turns_a_latent_that_does_not_move_into_hold(ds):
+    model = CountingModel()  # its dynamics leave z where it is
+    pred = _predictor(model)
+    pred.readout = lambda z: 2.0 * z.double() + 3.0  # wrong at every frame
+    k = 10
+    start = np.flatnonzero(ds.sequence_mask(k, 3))[:7]
+    plain = pred.rollout(ds, start, k, 3)
+    assert np.abs(plain.frames[0] - ds.frame[start]).max() > 1.0
+    pred.anchor = "start"
+    anchored = pred.rollout(ds, start, k, 3)
+    hold = np.broadcast_to(ds.frame[start].astype(np.float64), anchored.frames.shape)
+    np.testing.assert_allclose(anchored.frames, hold, atol=1e-12)
+    # the floor is read the same way: exact at horizon 0, the readout's change after it
+    np.testing.assert_allclose(anchored.readout_truth[0], ds.frame[start], atol=1e-12)
+    np.testing.assert_allclose(anchored.readout_truth - anchored.readout_truth[0], plain.readout_truth - plain.readout_truth[0],
+                               atol=1e-9)
+
+
+def test_an_unknown_readout_anchor_is_refused():
+    with pytest.raises(UserError, match="readout-anchor"):
+        LatentModelPredictor(__import__("pathlib").Path("runs/x"), {"dataset": {"split": {"test": [0]}}}, CountingModel(),
+                             torch.device("cpu"), anchor="end")
 
 
 def test_linear_readout_recovers_a_linear_map():
@@ -133,6 +157,7 @@ def test_training_dt_joins_the_grid_and_latent_outputs_are_in_table_and_summary(
     h0 = fixed[(fixed.horizon == 0) & (fixed.metric == "frame_rmse")]
     floor = fixed[(fixed.horizon == 0) & (fixed.metric == "readout_rmse")]
     assert np.allclose(h0.value.to_numpy(), floor.value.to_numpy())  # at H = 0 the frame error is the readout's
+    assert (h0.value == 0).all()  # ... and 0 with the default anchor, which reads frames relative to the start
     assert (fixed[(fixed.horizon == 0) & (fixed.metric == "frame_rmse_dynamics")].value == 0).all()
     assert set(df[df.metric == "frame_rmse"].horizon_ms.round(6)) >= {50.0}
     text = markdown_summary(df, [50.0])
