@@ -25,6 +25,12 @@ from tawm_data.store import Store
 from tawm_data.units import format_ms, steps_of
 
 OBS_DIM, FRAME_DIM, ACTION_DIM = 39, 18, 4
+STATIC_STD = 1e-4
+"""A frame dimension whose training std is below this (0.1 mm of position, ~0.01° of a unit
+quaternion's component) is static: the evaluations leave it out of their errors and the learner's
+frame loss out of its targets. Normalising by such a std scores simulator jitter: sweep-into's puck
+never turns, its quaternion moves by ~1e-5, and in units of that std a readout's 1e-5 error counted
+as much as the whole hand's motion (and a frame loss in those units diverged)."""
 
 
 @dataclass(frozen=True)

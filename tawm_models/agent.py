@@ -4,7 +4,8 @@ One update: latent rollout over the horizon with consistency loss against the en
 observations, two-hot reward and TD value cross-entropies (TD target from the Polyak target Q
 with the min of two random heads), all weighted by rho**t; then the policy prior's update
 (maximise Q scaled by its running 5-95 % range, plus an entropy bonus, plus the offline options'
-behaviour-cloning term); then the target update. With a time-aware model every term is
+behaviour-cloning term); then the target update. Beyond TD-MPC2, a frame loss (frame_coef): a
+linear decoder of the observed frame from every latent of the rollout. With a time-aware model every term is
 conditioned on the sequence's Δt. Offline options (LearnerConfig): bc_coef (TD3+BC), pi_ema (an averaged prior),
 value_target dataset with expectile (in-sample, IQL-style).
 """
@@ -18,6 +19,7 @@ import torch
 from torch import nn
 
 from tawm_data.errors import UserError
+from tawm_data.resample import FRAME_DIM, STATIC_STD
 from tawm_models.config import LearnerConfig, ModelConfig
 from tawm_models.entropy import ENTROPY
 from tawm_models.world_model import WorldModel
@@ -71,16 +73,21 @@ class TDMPC2Learner:
             raise UserError(f"need 0 < --learner.expectile < 1, --learner.bc-coef >= 0 and 0 <= --learner.pi-ema < 1 "
                             f"(got {cfg.expectile}, {cfg.bc_coef}, {cfg.pi_ema})")
         weights = {"consistency-coef": cfg.consistency_coef, "consistency-dt-power": cfg.consistency_dt_power,
-                   "reward-coef": cfg.reward_coef, "value-coef": cfg.value_coef}
+                   "reward-coef": cfg.reward_coef, "value-coef": cfg.value_coef, "frame-coef": cfg.frame_coef}
         bad = [f"--learner.{k} {v}" for k, v in weights.items() if not (math.isfinite(v) and v >= 0)]
         if bad:
             raise UserError(f"loss weights must be finite and >= 0 (got {', '.join(bad)})")
         self.cfg, self.device = cfg, torch.device(device)
         self.model = WorldModel(model_cfg, obs_dim, action_dim, time_aware, train_dt).to(self.device)
         m = self.model
+        # --learner.frame-coef's decoder: the learner's, not the model's (evaluations fit their own readout)
+        self.decoder = nn.Linear(m.cfg.latent_dim, FRAME_DIM).to(self.device) if cfg.frame_coef > 0 else None
+        # its targets' scale: the mean per-dimension variance of the training batches seen so far
+        self.frame_var, self.frame_batches = torch.zeros(FRAME_DIM, device=self.device), 0
         self.optim = _adam([
             {"params": list(m._encoder.parameters()), "lr": cfg.lr * cfg.enc_lr_scale},
-            {"params": [*m._dynamics.parameters(), *m._reward.parameters(), *m._Qs.parameters()]},
+            {"params": [*m._dynamics.parameters(), *m._reward.parameters(), *m._Qs.parameters(),
+                        *(self.decoder.parameters() if self.decoder is not None else ())]},
         ], cfg.lr, self.device)
         self.pi_optim = _adam(list(m._pi.parameters()), cfg.lr, self.device, eps=1e-5)
         self._wm_params = [p for g in self.optim.param_groups for p in g["params"]]
@@ -152,10 +159,32 @@ class TDMPC2Learner:
             "value": (value_ce * w[:T]).sum() / (T * qs.shape[0]),
         }
         out["model_loss"] = cfg.consistency_coef * out["consistency"] + cfg.reward_coef * out["reward"]
+        if self.decoder is not None:
+            out["frame"] = self._frame_loss(zs_all, obs)
+            out["model_loss"] = out["model_loss"] + cfg.frame_coef * out["frame"]
         out["total"] = out["model_loss"] + cfg.value_coef * out["value"]
         out["_zs"], out["_step_consistency"], out["_next_z"] = zs_all, step_consistency, next_z
         out["_reward_logits"] = reward_logits
         return out
+
+    def _frame_loss(self, zs: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
+        """rho-weighted squared error of the decoded latents (H+1, B, L) against the observed frames,
+        per dimension in units of the training batches' std, static dimensions (std < STATIC_STD)
+        left out. A batch's own std would not do: a dimension almost still in one batch (an object
+        at rest) makes any error in it huge, and the loss diverged so on sweep-into's puck."""
+        frame = obs[..., :FRAME_DIM]
+        if self.model.training or self.frame_batches == 0:
+            var = frame.detach().reshape(-1, FRAME_DIM).var(dim=0)
+            if self.model.training:  # a running mean over training batches; evaluation reads it
+                self.frame_batches += 1
+                self.frame_var += (var - self.frame_var) / self.frame_batches
+                var = self.frame_var
+        else:
+            var = self.frame_var
+        std = var.sqrt()
+        keep = std >= STATIC_STD
+        err = ((self.decoder(zs) - frame)[..., keep] / std[keep]).square().mean(dim=(1, 2))
+        return (err * self.rho[: len(err)]).sum() / len(err)
 
     def _consistency(self, pred: torch.Tensor, target: torch.Tensor, dt: torch.Tensor | None) -> torch.Tensor:
         """(H,) mean squared latent error per rollout step, samples weighted by (1/Δt)^p
@@ -265,6 +294,9 @@ class TDMPC2Learner:
         model = self.model.state_dict()
         out = {"optim": self.optim.state_dict(), "pi_optim": self.pi_optim.state_dict(),
                "scale": self.scale.value.clone(), "updates": self.updates}
+        if self.decoder is not None:
+            out["decoder"] = {k: v.clone() for k, v in self.decoder.state_dict().items()}
+            out["frame_var"], out["frame_batches"] = self.frame_var.clone(), self.frame_batches
         if self._pi_ema is not None:
             model.update({f"_pi.{k}": v.clone() for k, v in self._pi_ema.state_dict().items()})
             out["pi_online"] = {k: v.clone() for k, v in self.model._pi.state_dict().items()}
@@ -272,6 +304,12 @@ class TDMPC2Learner:
 
     def load_state_dict(self, state: dict) -> None:
         self.model.load_state_dict(state["model"])
+        if self.decoder is not None:
+            if "decoder" not in state:
+                raise UserError("this checkpoint was trained without --learner.frame-coef: resume it with the same options")
+            self.decoder.load_state_dict(state["decoder"])
+            self.frame_var.copy_(state["frame_var"])
+            self.frame_batches = int(state["frame_batches"])
         if self._pi_ema is not None:
             if "pi_online" not in state:
                 raise UserError("this checkpoint was trained without --learner.pi-ema: resume it with the same options")

@@ -34,13 +34,13 @@ _AUTHORS: dict[str, Any] = {
     "dt.sampler": "curriculum", "dt.low": 0.01, "dt.high": 0.5, "dt.curriculum_high": [0.2, 0.3],
     "dt.curriculum_updates": [100_000, 200_000], "dt.per": "episode",
     "learner.entropy": "authors", "learner.discount_per": "step", "learner.reward": "end",
-    "learner.consistency_coef": 20.0, "learner.consistency_dt_power": 0.0,
+    "learner.consistency_coef": 20.0, "learner.consistency_dt_power": 0.0, "learner.frame_coef": 0.0,
 }
 CONFIGS: dict[str, dict[str, Any]] = {
     "default": {},
     "tdmpc2": {"model": "fixed", "dt.fixed": 0.025, **_FIVE_M, "arch.reward_input": "latent-action",
                "learner.entropy": "scaled", "learner.discount_per": "step", "learner.reward": "end",
-               "learner.consistency_coef": 20.0, "learner.consistency_dt_power": 0.0},
+               "learner.consistency_coef": 20.0, "learner.consistency_dt_power": 0.0, "learner.frame_coef": 0.0},
     "authors": _AUTHORS,
     "paper": {**_AUTHORS, "arch.integrator": "rk4-paper"},
 }

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats
 
+from tawm_data.resample import STATIC_STD
+
 GROUPS = {
     "hand": [0, 1, 2],
     "gripper": [3],
@@ -12,13 +14,6 @@ GROUPS = {
     "object_quat": [7, 8, 9, 10, 14, 15, 16, 17],
 }
 """Meta-World's frame: hand xyz, gripper opening, then (pos, quat) of up to two objects."""
-
-
-STATIC_STD = 1e-4
-"""A frame dimension whose training std is below this (0.1 mm of position, ~0.01° of a unit
-quaternion's component) is static: it is left out of the errors. Normalising by such a std
-scores simulator jitter: sweep-into's puck never turns, its quaternion moves by ~1e-5, and in
-units of that std a readout's 1e-5 error counted as much as the whole hand's motion."""
 
 
 def frame_scale(frames: np.ndarray) -> np.ndarray:

@@ -21,11 +21,12 @@ from pathlib import Path
 from evaluate.study.profiles import Profile, Variant
 from tawm_models.checkpoint import checkpoint_name
 
-STUDY_VERSION = 3
+STUDY_VERSION = 4
 """Bumped when a cell's meaning or the output layout changes: older results folders are refused
 (2: the closed loop plans with the checkpoint a select cell chose on validation seeds; 3: the
 trainer's default consistency loss changed, weight 20 -> 1000 per unit of time, which a training
-cell's command line does not show)."""
+cell's command line does not show; 4: the trainer's default adds the frame loss,
+--learner.frame-coef 1, likewise unseen in the command line)."""
 STAGES = ("collect", "train", "prediction_error", "select", "closed_loop")
 
 

@@ -39,9 +39,11 @@ def test_update_returns_finite_components_and_changes_weights(integrator):
     before = [p.clone() for p in learner.model.parameters()]
     learner.update(_batch(dt=_mixed()))
     out = learner.update(_batch(1, dt=_mixed()))  # zero-init heads pass gradients from update 2 on
-    for key in ("consistency", "reward", "value", "total", "pi", "grad_norm", "pi_scale", "entropy"):
+    for key in ("consistency", "reward", "value", "frame", "total", "pi", "grad_norm", "pi_scale", "entropy"):
         assert torch.isfinite(torch.tensor(out[key])), key
-    assert out["total"] == pytest.approx(LearnerConfig().consistency_coef * out["consistency"] + 0.1 * out["reward"] + 0.1 * out["value"], rel=1e-5)
+    cfg = LearnerConfig()
+    assert out["total"] == pytest.approx(cfg.consistency_coef * out["consistency"] + 0.1 * out["reward"] + 0.1 * out["value"]
+                                         + cfg.frame_coef * out["frame"], rel=1e-5)
     changed = [not torch.equal(b, p) for b, p in zip(before, learner.model.parameters(), strict=True)]
     assert all(changed)  # every component trains (target Q by Polyak)
 

@@ -79,6 +79,7 @@ def test_expectile_weights_are_one_at_a_half_and_asymmetric_above():
     (dict(consistency_dt_power=float("inf")), "consistency-dt-power inf"),
     (dict(reward_coef=-0.1), "reward-coef -0.1"),
     (dict(value_coef=float("-inf")), "value-coef -inf"),
+    (dict(frame_coef=-1.0), "frame-coef -1.0"),
 ])
 def test_bad_offline_options_are_refused_in_one_line(kw, message):
     with pytest.raises(UserError, match=message):
@@ -89,7 +90,51 @@ def test_model_loss_is_the_selection_metric_and_excludes_the_value_term():
     learner = _learner(True, seed=5)
     out = learner.evaluate(_batch(seed=5))
     cfg = learner.cfg
-    assert out["model_loss"] == pytest.approx(cfg.consistency_coef * out["consistency"] + cfg.reward_coef * out["reward"],
-                                              rel=1e-5)
+    assert out["model_loss"] == pytest.approx(cfg.consistency_coef * out["consistency"] + cfg.reward_coef * out["reward"]
+                                              + cfg.frame_coef * out["frame"], rel=1e-5)
     assert out["total"] == pytest.approx(out["model_loss"] + cfg.value_coef * out["value"], rel=1e-5)
     assert TDMPC2Learner.selection_metric == "model_loss"
+
+
+def test_the_frame_loss_is_off_at_zero_and_trains_a_decoder_of_the_frames_when_on():
+    batch = _batch(seed=6)
+    off = _learner(True, seed=6, frame_coef=0.0)
+    assert LearnerConfig().frame_coef == 1.0 and off.decoder is None and "frame" not in off.evaluate(batch) and "decoder" not in off.state_dict()
+    on = _learner(True, seed=6, frame_coef=1.0, lr=3e-3)
+    before = on.evaluate(batch)
+    assert before["model_loss"] == pytest.approx(on.cfg.consistency_coef * before["consistency"]
+                                                 + on.cfg.reward_coef * before["reward"] + before["frame"], rel=1e-5)
+    for _ in range(60):
+        on.update(batch)
+    after = on.evaluate(batch)
+    # random frames are more than a 16-D latent holds, but the decoder and the latent move towards them
+    assert after["frame"] < 0.95 * before["frame"]
+    assert on.frame_batches == 60  # the scale is the training batches' (here: one batch's) variance
+    torch.testing.assert_close(on.frame_var, batch.obs[..., :18].reshape(-1, 18).var(0))
+    on.model.eval()
+    with torch.no_grad():  # by hand: every decoded latent against its frame, in std units, rho**t weights
+        obs, action, reward, dt = on._unpack(batch)
+        zs = on._losses(obs, action, reward, dt, torch.Generator().manual_seed(0))["_zs"]
+        frame = batch.obs[..., :18]
+        err = ((on.decoder(zs) - frame) / frame.reshape(-1, 18).std(0)).square().mean(dim=(1, 2))
+        by_hand = float((err * 0.5 ** torch.arange(4)).sum() / 4)
+        assert on._frame_loss(zs, obs).item() == pytest.approx(by_hand, rel=1e-5)
+        assert on.frame_batches == 60  # evaluation reads the scale and leaves it alone
+    resumed = _learner(True, seed=7, frame_coef=1.0)
+    resumed.load_state_dict(on.state_dict())
+    assert torch.equal(resumed.decoder.weight, on.decoder.weight) and torch.equal(resumed.frame_var, on.frame_var)
+    with pytest.raises(UserError, match="without --learner.frame-coef"):
+        _learner(True, seed=7, frame_coef=1.0).load_state_dict(off.state_dict())
+
+
+def test_the_frame_loss_leaves_static_dimensions_out_and_is_not_thrown_by_a_still_batch():
+    learner = _learner(True, seed=8, frame_coef=1.0)
+    batch = _batch(seed=8)
+    batch.obs[..., 7] = 0.25  # static everywhere: never a target
+    learner.update(batch)
+    assert learner.frame_var[7] == 0
+    still = _batch(seed=9)
+    still.obs[..., 4] = 0.1 + 1e-6 * torch.randn(still.obs.shape[:-1])  # an object at rest in this batch only
+    with torch.no_grad():
+        loss = learner.evaluate(still)["frame"]
+    assert loss < 10.0  # in the training batches' units, not this batch's ~1e-6
