@@ -11,8 +11,9 @@ are kinematic; ``mj_forward`` computes them the same way first). Equality with `
 Three details make the arrays agree bit for bit with Meta-World's scalar code:
 
 - It squares NumPy/Python scalars (``(x * scale) ** 2``), which calls C ``pow``; ``pow(x, 2)`` is
-  not always ``x * x`` rounded (173 of 200 000 random doubles on this machine), so ``_pow2``
-  calls the same ``pow`` per element, not ``np.square``.
+  not always ``x * x`` rounded (173–181 of 200 000 random doubles on the development machines),
+  so ``_pow2`` calls the same ``pow`` per element, neither ``np.square`` nor ``np.power``, whose
+  array loop is SIMD on AVX-512 CPUs (there it rounds as ``x * x``).
 - ``np.linalg.norm`` of a vector is ``sqrt(x.dot(x))`` through BLAS, whose summation order may
   depend on the CPU, so ``_norm`` calls the same ``dot`` per row.
 - The caging term (handle-pull, basketball, hammer, pick-out-of-hole, assembly) is float32
@@ -34,8 +35,11 @@ _LONG_TAIL_SCALE, _GAUSSIAN_SCALE = np.sqrt(1 / 0.1 - 1), np.sqrt(-2 * np.log(0.
 
 
 def _pow2(x: np.ndarray) -> np.ndarray:
-    # An array exponent takes NumPy's elementwise pow loop (a scalar 2 would become np.square).
-    return np.power(x, np.full_like(x, 2.0))
+    # Each element squared as a NumPy scalar, Meta-World's own ``** 2`` (scalar math calls C pow):
+    # NumPy's array pow loop is SIMD on AVX-512 CPUs and there rounds as x * x, not as pow.
+    x = np.asarray(x, dtype=np.float64)
+    with np.errstate(over="ignore"):  # inf, as the scalar gives (math.pow would raise)
+        return np.fromiter((v**2 for v in x.ravel()), np.float64, x.size).reshape(x.shape)
 
 
 def _norm(v: np.ndarray) -> np.ndarray:

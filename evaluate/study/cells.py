@@ -26,7 +26,7 @@ STUDY_VERSION = 4
 (2: the closed loop plans with the checkpoint a select cell chose on validation seeds; 3: the
 trainer's default consistency loss changed, weight 20 -> 1000 per unit of time, which a training
 cell's command line does not show; 4: the trainer's default adds the frame loss,
---learner.frame-coef 1, likewise unseen in the command line)."""
+--learner.frame-coef 0.1, likewise unseen in the command line)."""
 STAGES = ("collect", "train", "prediction_error", "select", "closed_loop")
 
 
