@@ -134,8 +134,8 @@ class LearnerConfig:
     0.41/0.35/0.38/0.39/0.34/0.37, 0.46/0.36/0.38/0.35/0.33/0.37. At 1 the latent skill against
     latent hold at H = 1 turned negative (lever-pull -0.07 at 5 ms, sweep-into -0.08 at 20 ms); at
     0.1 it is 0.07-0.49 but for lever-pull's -0.03 at 5 ms (0.06 at 0). The prior's validation
-    success (seed 1, 10-50 ms) was measured at 1 only: handle-pull 0.28 -> 0.52, lever-pull
-    0.97 -> 1.0, sweep-into 0.82 -> 0.82."""
+    success (seed 1, 10-50 ms) at 0 / 0.1 / 1: handle-pull 0.28 / 0.26 / 0.52, lever-pull
+    0.97 / 0.93 / 1.0, sweep-into 0.82 / 0.82 / 0.82 (the control gain is weight 1's)."""
     value_coef: float = 0.1
     """Weight of the TD value cross-entropy."""
     discount: float = 0.95
