@@ -173,18 +173,19 @@ class TDMPC2Learner:
         left out. A batch's own std would not do: a dimension almost still in one batch (an object
         at rest) makes any error in it huge, and the loss diverged so on sweep-into's puck."""
         frame = obs[..., :FRAME_DIM]
-        if self.model.training or self.frame_batches == 0:
-            var = frame.detach().reshape(-1, FRAME_DIM).var(dim=0)
-            if self.model.training:  # a running mean over training batches; evaluation reads it
-                self.frame_batches += 1
-                self.frame_var += (var - self.frame_var) / self.frame_batches
-                var = self.frame_var
-        else:
-            var = self.frame_var
-        std = var.sqrt()
+        std = self._frame_std(frame)
         keep = std >= STATIC_STD
         err = ((self.decoder(zs) - frame)[..., keep] / std[keep]).square().mean(dim=(1, 2))
         return (err * self.rho[: len(err)]).sum() / len(err)
+
+    def _frame_std(self, frame: torch.Tensor) -> torch.Tensor:
+        """The frame loss's per-dimension scale: a training batch first joins the running mean of
+        the batches' variances; evaluation reads that mean (a batch's own, before any training)."""
+        var = frame.detach().reshape(-1, FRAME_DIM).var(dim=0)
+        if self.model.training:
+            self.frame_batches += 1
+            self.frame_var += (var - self.frame_var) / self.frame_batches
+        return (self.frame_var if self.frame_batches else var).sqrt()
 
     def _consistency(self, pred: torch.Tensor, target: torch.Tensor, dt: torch.Tensor | None) -> torch.Tensor:
         """(H,) mean squared latent error per rollout step, samples weighted by (1/Δt)^p
