@@ -90,6 +90,9 @@ def _header(df: pd.DataFrame, train: set[float]) -> list[str]:
 
 def _losses(df: pd.DataFrame, physical: list[float]) -> list[str]:
     lines = ["## Where each predictor loses to hold", ""]
+    if "hold" not in set(df.model):
+        # e.g. a study's model cell, whose references run once per task in a folder of their own
+        return lines + ["`hold` was not scored here (see --references): nothing to compare with.", ""]
     for t in [None, *physical]:
         worse = worse_than_hold(df, t)
         label = "one step" if t is None else f"{t:g} ms ahead"

@@ -196,6 +196,9 @@ def test_summary_marks_a_predictor_worse_than_hold_and_scores_skill(ds):
     (truth,) = [ln for ln in headline.splitlines() if ln.startswith("| truth")]
     assert worse.count(WORSE) == 2 and WORSE not in truth
     assert "- worse, 50 ms ahead: Δt = 5, 12.5 ms" in text and "- truth" not in text
+    # without hold in the table the summary says so rather than that nothing loses to it
+    alone = markdown_summary(df[df.model == "worse"], [50.0])
+    assert "`hold` was not scored here" in alone and "No predictor loses to hold" not in alone
 
 
 def test_scored_split_val_predicts_the_validation_episodes_only(ds):
