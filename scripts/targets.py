@@ -53,8 +53,10 @@ class TargetsConfig:
     expert; the expert in every folder)."""
     closed_loop_model: str | None = None
     """Count only the controllers of this model label (for folders holding several models)."""
-    samples: int = 2048
-    """Test transitions sampled per Δt for the latent skill (seeded)."""
+    samples: int = 100_000
+    """Test transitions per Δt for the latent skill (seeded sample; the default takes every one the
+    default stores hold): per-transition errors are heavy-tailed, so small samples mislead
+    (lever-pull's test split at 5 ms: -0.52 from 256, +0.24 from 2 048, +0.15 from all)."""
     store: Path | None = None
     """The time-aware model's store, for the latent skill (default: the path its checkpoint
     records, which is relative to the folder it was trained from)."""

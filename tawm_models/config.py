@@ -120,22 +120,24 @@ class LearnerConfig:
     at 0 (update 500), 0.74/0.61/0.58/0.59 at 1. Fixed-Δt models ignore it (one Δt per batch)."""
     reward_coef: float = 0.1
     """Weight of the reward cross-entropy."""
-    frame_coef: float = 0.1
+    frame_coef: float = 1.0
     """Weight of an auxiliary frame loss (beyond TD-MPC2, which has no decoder; 0 turns it off, as
     --config tdmpc2, authors and paper do): a linear decoder from the latent to the observed frame
     (the observation's first 18 values), applied to the encoded start and every rolled-out latent,
     squared error per dimension in units of the training batches' std, weighted by rho**t. It asks
     the latent and its dynamics to carry the frame itself, not only what reward and value need.
-    Issue 13, chosen on validation episodes (seed 0, 2 000 updates, the study's stores; frame error
-    0.25 s ahead at 1/5/10/20/30/50 ms at 0 / 0.1 / 1): handle-pull 0.67/0.58/0.61/0.62/0.52/0.79,
-    0.61/0.45/0.42/0.36/0.34/0.41, 0.61/0.40/0.36/0.32/0.27/0.37 (hold 0.57/0.55/0.54/0.64/0.47/0.62;
-    the handle's position error at 10 ms 0.70 at 0, 0.26 at 1); lever-pull 0.37/0.30/0.34/0.45/0.35/0.32,
-    0.34/0.29/0.33/0.41/0.31/0.29, 0.34/0.31/0.36/0.43/0.34/0.33; sweep-into 0.45/0.36/0.41/0.35/0.33/0.42,
-    0.41/0.35/0.38/0.39/0.34/0.37, 0.46/0.36/0.38/0.35/0.33/0.37. At 1 the latent skill against
-    latent hold at H = 1 turned negative (lever-pull -0.07 at 5 ms, sweep-into -0.08 at 20 ms); at
-    0.1 it is 0.07-0.49 but for lever-pull's -0.03 at 5 ms (0.06 at 0). The prior's validation
-    success (seed 1, 10-50 ms) at 0 / 0.1 / 1: handle-pull 0.28 / 0.26 / 0.52, lever-pull
-    0.97 / 0.93 / 1.0, sweep-into 0.82 / 0.82 / 0.82 (the control gain is weight 1's)."""
+    Issue 13, chosen on validation episodes and validation seed 1 (seed-0 models, 2 000 updates,
+    the study's stores; weight 0 / 0.1 / 1). Frame error 0.25 s ahead at 1/5/10/20/30/50 ms:
+    handle-pull 0.67/0.58/0.61/0.62/0.52/0.79, 0.61/0.45/0.42/0.36/0.34/0.41,
+    0.61/0.40/0.36/0.32/0.27/0.37 (hold 0.57/0.55/0.54/0.64/0.47/0.62); lever-pull and sweep-into
+    within ±0.05 of each other at every weight. MPPI success (10/25/50 ms, 20 episodes each, the
+    checkpoint select chose): handle-pull 0.25 / 0.27 / 0.47, lever-pull 1.0 / 0.90 / 1.0,
+    sweep-into 0.85 / 0.82 / 0.82 (means 0.70 / 0.66 / 0.76); the prior's (10-50 ms) 0.69 / 0.67 /
+    0.78. One-step latent skill against latent hold, every validation transition at 1/5/10/20/30/50
+    ms: positive at every weight and Δt (at 1: handle-pull 0.35-0.69, lever-pull 0.05-0.62,
+    sweep-into 0.08-0.36; at 0.1 0.57-0.73, 0.05-0.65, 0.20-0.35). From 256 sampled transitions it
+    had looked negative at 1 (heavy tails: lever-pull's test split gives -0.52 / +0.24 / +0.15 at
+    5 ms from 256 / 2 048 / every transition)."""
     value_coef: float = 0.1
     """Weight of the TD value cross-entropy."""
     discount: float = 0.95

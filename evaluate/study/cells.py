@@ -21,12 +21,12 @@ from pathlib import Path
 from evaluate.study.profiles import Profile, Variant
 from tawm_models.checkpoint import checkpoint_name
 
-STUDY_VERSION = 4
+STUDY_VERSION = 5
 """Bumped when a cell's meaning or the output layout changes: older results folders are refused
 (2: the closed loop plans with the checkpoint a select cell chose on validation seeds; 3: the
 trainer's default consistency loss changed, weight 20 -> 1000 per unit of time, which a training
 cell's command line does not show; 4: the trainer's default adds the frame loss,
---learner.frame-coef 0.1, likewise unseen in the command line)."""
+--learner.frame-coef 0.1, likewise unseen in the command line; 5: its default weight 0.1 -> 1)."""
 STAGES = ("collect", "train", "prediction_error", "select", "closed_loop")
 
 

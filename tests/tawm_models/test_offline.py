@@ -99,7 +99,7 @@ def test_model_loss_is_the_selection_metric_and_excludes_the_value_term():
 def test_the_frame_loss_is_off_at_zero_and_trains_a_decoder_of_the_frames_when_on():
     batch = _batch(seed=6)
     off = _learner(True, seed=6, frame_coef=0.0)
-    assert LearnerConfig().frame_coef == 0.1 and off.decoder is None and "frame" not in off.evaluate(batch) and "decoder" not in off.state_dict()
+    assert LearnerConfig().frame_coef == 1.0 and off.decoder is None and "frame" not in off.evaluate(batch) and "decoder" not in off.state_dict()
     on = _learner(True, seed=6, frame_coef=1.0, lr=3e-3)
     before = on.evaluate(batch)
     assert before["model_loss"] == pytest.approx(on.cfg.consistency_coef * before["consistency"]
