@@ -53,6 +53,13 @@ def _ms(dts: list[float]) -> str:
     return ", ".join(f"{d:g}" for d in sorted(dts)) + " ms" if dts else "none"
 
 
+def _over(row) -> str:
+    """' on N task(s) × M seed(s)', from an aggregated row's counts (empty when it has none)."""
+    if row is None or "n_tasks" not in row or "n_seeds" not in row:
+        return ""
+    return f" on {int(row['n_tasks'])} task(s) × {int(row['n_seeds'])} seed(s)"
+
+
 def _all_zero(*series: dict) -> bool:
     values = [r["value"] for s in series for r in s.values()]
     return bool(values) and all(v == 0 for v in values)
@@ -84,15 +91,16 @@ def q1(table: pd.DataFrame, primary: str, baseline: str, dt_ref: float, higher_i
     yes = at_ref in ("better", "indistinguishable") and not degraded
     word = {"better": "better than", "worse": "worse than", "indistinguishable": "indistinguishable from"}[at_ref]
     return (f"{'Yes' if yes else 'No'} ({what}): at the baseline's {dt_ref:g} ms, {primary} has {fmt(p[ref])} against "
-            f"{baseline}'s {fmt(b[ref])} ({word} it), and {tail}.")
+            f"{baseline}'s {fmt(b[ref])}{_over(p[ref])} ({word} it), and {tail}.")
 
 
-def q2(table: pd.DataFrame, primary: str, baselines: list[str], higher_is_better: bool, what: str) -> str | None:
-    """Where the time-aware model is better, worse or indistinguishable, against each baseline rate."""
-    p = _series(table, primary)
-    parts = []
-    for base in baselines:
-        b = _series(table, base)
+def q2(against: dict[str, pd.DataFrame], primary: str, higher_is_better: bool, what: str) -> str | None:
+    """Where the time-aware model is better, worse or indistinguishable, against each baseline rate
+    (``against``: baseline -> the table holding both, over the strata both have)."""
+    parts, seen = [], False
+    for base, table in against.items():
+        p, b = _series(table, primary), _series(table, base)
+        seen = seen or bool(p)
         common = sorted(set(p) & set(b))
         if not common:
             continue
@@ -100,9 +108,9 @@ def q2(table: pd.DataFrame, primary: str, baselines: list[str], higher_is_better
         sel = {k: [d for d in common if verdict[d] == k] for k in ("better", "worse", "indistinguishable", "untested")}
         note = " (all 0: uninformative)" if higher_is_better and _all_zero({d: p[d] for d in common}, {d: b[d] for d in common}) else ""
         untested = f", with no interval to tell at {_ms(sel['untested'])}" if sel["untested"] else ""
-        parts.append(f"against {base} it is better at {_ms(sel['better'])}, worse at {_ms(sel['worse'])} and "
+        parts.append(f"against {base}{_over(p[common[0]])} it is better at {_ms(sel['better'])}, worse at {_ms(sel['worse'])} and "
                      f"indistinguishable at {_ms(sel['indistinguishable'])}{untested}{note}")
-    if not p or not parts:
+    if not seen or not parts:
         return None
     return f"By {what}, {primary}: " + "; ".join(parts) + "."
 

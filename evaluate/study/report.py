@@ -73,18 +73,20 @@ def render(profile: Profile, t: dict[str, pd.DataFrame], missing: dict[str, list
     ours = _ours(t["success"], "ours")
     baselines = [v.name for v in profile.variants if v.role == "baseline"]
     p, b, ref = profile.primary, profile.reference_baseline, profile.reference_dt_ms
+    s_vs = {o: _ours(_against(t, "success", o), "ours") for o in baselines}
+    e_vs = {o: tables.best_mode(_against(t, "one_step_error", o), lower_is_better=True) for o in baselines}
     batch = int(profile.train_args[profile.train_args.index("--batch-size") + 1]) if "--batch-size" in profile.train_args else 256
     cols = ["variant", "mode", "dt_ms", "value", "ci_low", "ci_high", "n_seeds", "n_tasks"]
     lines = [f"# Study `{profile.name}`: the paper's three questions", "", header, "",
              f"## 1. {QUESTIONS['q1']}", "",
-             "- " + _missing(answers.q1(ours, p, b, ref, True, "success at any step"), missing["control"]),
-             "- " + _missing(answers.q1(err, p, b, ref, False, "one-step prediction error"), missing["prediction"]), "",
+             "- " + _missing(answers.q1(s_vs.get(b, ours), p, b, ref, True, "success at any step"), missing["control"]),
+             "- " + _missing(answers.q1(e_vs.get(b, err), p, b, ref, False, "one-step prediction error"), missing["prediction"]), "",
              "Rests on `tables/success.csv` (protocol ours; figure `figures/success_vs_dt.png`) and "
              "`tables/one_step_error.csv` (figure `figures/error_vs_dt.png`).", "",
              "![success against Δt](figures/success_vs_dt.png)", "", "![error against Δt](figures/error_vs_dt.png)", "",
              *_coverage(ours, p), f"## 2. {QUESTIONS['q2']}", "",
-             "- " + _missing(answers.q2(ours, p, baselines, True, "success at any step"), missing["control"]),
-             "- " + _missing(answers.q2(err, p, baselines, False, "one-step prediction error"), missing["prediction"]), "",
+             "- " + _missing(answers.q2(s_vs, p, True, "success at any step"), missing["control"]),
+             "- " + _missing(answers.q2(e_vs, p, False, "one-step prediction error"), missing["prediction"]), "",
              "### Success at any step, protocol ours (95 % CI over seeds and episodes)", "", _md(ours, [*cols, "n"]), "",
              "### One-step held-out prediction error (95 % CI over seeds; one seed: over test episodes)", "",
              _md(err, cols), "",
@@ -97,10 +99,19 @@ def render(profile: Profile, t: dict[str, pd.DataFrame], missing: dict[str, list
              "update in `tables/validation.csv`).", "", "![learning curves](figures/learning_curves.png)", "", _md(t["learning_curves"], ["variant", "metric", "update", "value",
                                                                                     "ci_low", "ci_high", "n_seeds"]), ""]
     lines += _paper_section(profile, t["paper"], missing["paper"])
-    lines += _time_consistency(profile, ours, err, missing["time_consistency"])
+    lines += _time_consistency(profile, t, missing["time_consistency"])
     lines += _selection_section(t.get("selection", pd.DataFrame()))
     lines += _cells_section(t["cells"])
     return "\n".join(lines)
+
+
+def _against(t: dict[str, pd.DataFrame], key: str, other: str) -> pd.DataFrame:
+    """The ``key`` table for comparing the primary with ``other``: over the strata both have
+    (``key``_paired, tables.paired) where the study built it, else the pooled table."""
+    pt = t.get(f"{key}_paired")
+    if pt is None:
+        return t[key]
+    return pt[pt.against == other].drop(columns="against") if len(pt) else pt.drop(columns="against")
 
 
 def _coverage(success: pd.DataFrame, primary: str) -> list[str]:
@@ -112,8 +123,10 @@ def _coverage(success: pd.DataFrame, primary: str) -> list[str]:
     if short.empty:
         return []
     parts = ", ".join(f"{v} {int(n)}" for v, n in short.items())
-    return [f"Partial rows: {primary}'s success covers {full} task(s), these fewer ({parts}); a comparison with "
-            "them mixes task sets (the missing cells are listed under Cells).", ""]
+    return [f"Partial rows: {primary}'s success covers {full} task(s), these fewer ({parts}). The tables below pool "
+            "each row over its own tasks; every comparison sentence uses only the tasks and seeds both "
+            "models ran (`tables/success_paired.csv`, `tables/one_step_error_paired.csv`; the missing cells are "
+            "listed under Cells).", ""]
 
 
 def _paper_section(profile: Profile, paper: pd.DataFrame, missing: list[str]) -> list[str]:
@@ -136,13 +149,13 @@ def _paper_section(profile: Profile, paper: pd.DataFrame, missing: list[str]) ->
             "Per-cell intervals: `tables/paper_comparison.csv`.", ""]
 
 
-def _time_consistency(profile: Profile, ours: pd.DataFrame, err: pd.DataFrame, missing: list[str]) -> list[str]:
+def _time_consistency(profile: Profile, t: dict[str, pd.DataFrame], missing: list[str]) -> list[str]:
     lines = ["## Time-consistency options (the primary discounts per second and trains on the window's end reward)", ""]
     for variant in profile.time_consistency:
-        sub_s = ours[ours.variant.isin([variant, profile.primary])] if len(ours) else ours
-        sub_e = err[err.variant.isin([variant, profile.primary])] if len(err) else err
-        s = answers.q2(sub_s, variant, [profile.primary], True, "success")
-        e = answers.q2(sub_e, variant, [profile.primary], False, "one-step prediction error")
+        sub_s = _ours(_against(t, "success", variant), "ours")
+        sub_e = tables.best_mode(_against(t, "one_step_error", variant), lower_is_better=True)
+        s = answers.q2({profile.primary: sub_s}, variant, True, "success")
+        e = answers.q2({profile.primary: sub_e}, variant, False, "one-step prediction error")
         names = [m for m in missing if f"/{variant}/" in m]
         found = [line for line in (s, e) if line is not None]
         lines += [f"- {line}" for line in found] or [f"- {variant}: {_missing(None, names)}"]
@@ -194,10 +207,13 @@ def missing_cells(cells: list[Cell], status: dict[str, dict], profile: Profile) 
 
 def build_tables(cells: list[Cell], status: dict[str, dict], profile: Profile) -> dict[str, pd.DataFrame]:
     pe, episodes = tables.prediction_rows(cells, status), tables.episode_rows(cells, status)
-    success = tables.success(episodes)  # at any step (tables.HEADLINE)
+    success, err = tables.success(episodes), tables.one_step_error(pe)  # success at any step (tables.HEADLINE)
+    others = [v.name for v in profile.variants if v.name != profile.primary]
     return {"cells": tables.cell_table(cells, status), "prediction_error": pe, "episodes": episodes,
             "validation": tables.validation_rows(cells, status), "selection": tables.selection_rows(cells, status),
-            "one_step_error": tables.over_seeds(tables.one_step_error(pe)), "success": success,
+            "one_step_error": tables.over_seeds(err), "success": success,
+            "one_step_error_paired": tables.paired_error(err, profile.primary, others),
+            "success_paired": tables.paired_success(episodes, profile.primary, others),
             "learning_curves": tables.learning_curves(pe, episodes, profile.reference_dt_ms),
             "paper": paper_table(tables.success(episodes, "success_final"), profile, success)}
 

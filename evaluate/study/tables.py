@@ -148,6 +148,40 @@ def success(episodes: pd.DataFrame, metric: str = HEADLINE, final: bool = True,
     return pd.DataFrame(rows, columns=cols)
 
 
+def shared_strata(rows: pd.DataFrame, a: str, b: str, strata: list[str]) -> pd.DataFrame:
+    """The rows of variants ``a`` and ``b`` in the strata (per Δt and protocol) both have: a study
+    stopped part-way has some variants on fewer tasks or seeds, and a mean over a different task set
+    is not a comparison."""
+    two = rows[rows.variant.isin([a, b])] if len(rows) else rows
+    if two.empty:
+        return two
+    keys = [k for k in ("protocol", "dt_ms", *strata) if k in two]
+    count = two.groupby(keys, dropna=False).variant.nunique()
+    both = count[count == 2].index
+    return two[pd.MultiIndex.from_frame(two[keys]).isin(both)]
+
+
+def paired(rows: pd.DataFrame, primary: str, others: list[str], strata: list[str], aggregate) -> pd.DataFrame:
+    """For each of ``others``, ``aggregate`` of it and ``primary`` over their shared strata, tagged
+    ``against`` (the other's name): what every comparison sentence rests on."""
+    frames = [aggregate(shared_strata(rows, primary, o, strata)).assign(against=o) for o in others if o != primary]
+    frames = [f for f in frames if len(f)]
+    return pd.concat(frames, ignore_index=True) if frames else aggregate(rows.iloc[:0]).assign(against="")
+
+
+def paired_success(episodes: pd.DataFrame, primary: str, others: list[str]) -> pd.DataFrame:
+    """:func:`success` of ``primary`` and each of ``others``, over the (task, training seed,
+    evaluation seed) strata both have (final checkpoints only)."""
+    ep = episodes[episodes.final.astype(bool)] if len(episodes) else episodes
+    return paired(ep, primary, others, ["task", "seed", "eval_seed"], success)
+
+
+def paired_error(rows: pd.DataFrame, primary: str, others: list[str]) -> pd.DataFrame:
+    """:func:`over_seeds` of ``primary`` and each of ``others`` (``rows``: :func:`one_step_error`),
+    over the (task, training seed) cells both have."""
+    return paired(rows, primary, others, ["task", "seed"], over_seeds)
+
+
 def best_mode(df: pd.DataFrame, lower_is_better: bool, by: tuple[str, ...] = ()) -> pd.DataFrame:
     """One row per (variant, Δt, ...): a fixed-Δt model at its better mode (direct or adjusted),
     so every comparison against a baseline gives it its best chance."""

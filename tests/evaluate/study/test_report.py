@@ -48,15 +48,15 @@ def test_the_answers_follow_the_tables():
     assert "indistinguishable from it" in q1[0] and "never falls below its 25 ms interval" in q1[0]
     assert q1[1].startswith("- No (one-step prediction error)") and "worse than fixed-25ms at 50 ms" in q1[1]
     q2 = _lines(md, "- By success at any step")[0]
-    assert "against fixed-25ms it is better at 5, 50 ms, worse at none and indistinguishable at 25 ms" in q2
-    assert "against fixed-5ms it is better at 25, 50 ms, worse at none and indistinguishable at 5 ms" in q2
+    assert "against fixed-25ms on 3 task(s) × 3 seed(s) it is better at 5, 50 ms, worse at none and indistinguishable at 25 ms" in q2
+    assert "against fixed-5ms on 3 task(s) × 3 seed(s) it is better at 25, 50 ms, worse at none and indistinguishable at 5 ms" in q2
 
     # The same tables with the time-aware model collapsing at 50 ms: every sentence that rests on it changes.
     worse = {**FLAT, "tawm-euler": {5: .8, 25: .8, 50: .1}}
     md2 = render(SMOKE, _tables(worse, ERR), NONE_MISSING)
     q1b = _lines(md2, "- No (success at any step)")[0]
     assert "falls below its 25 ms interval at 50 ms" in q1b
-    assert "against fixed-50ms it is better at 5, 25 ms, worse at 50 ms" in _lines(md2, "- By success at any step")[0]
+    assert "against fixed-50ms on 3 task(s) × 3 seed(s) it is better at 5, 25 ms, worse at 50 ms" in _lines(md2, "- By success at any step")[0]
 
 
 def test_missing_rows_name_the_missing_cells():
@@ -115,7 +115,7 @@ def test_without_intervals_the_answer_is_cannot_tell():
         ci_low=float("nan"), ci_high=float("nan"))
     line = answers.q1(table, "tawm-euler", "fixed-25ms", 25.0, False, "error")
     assert line.startswith("Cannot tell (error)") and line.endswith("with no intervals to compare.")
-    assert "with no interval to tell at 25, 50 ms" in answers.q2(table, "tawm-euler", ["fixed-25ms"], False, "error")
+    assert "with no interval to tell at 25, 50 ms" in answers.q2({"fixed-25ms": table}, "tawm-euler", False, "error")
 
 
 def test_success_is_scored_at_any_step_and_the_authors_last_step_metric_sits_beside_their_logs():
@@ -149,3 +149,36 @@ def test_rows_over_fewer_tasks_are_named():
     md = render(SMOKE, t, NONE_MISSING)
     assert "Partial rows: tawm-euler's success covers 3 task(s), these fewer (fixed-50ms 2)" in md
     assert "Partial rows" not in render(SMOKE, _tables(FLAT, ERR), NONE_MISSING)
+
+
+def _episodes(success_by: dict[tuple[str, str], float], n: int = 10) -> pd.DataFrame:
+    """Closed-loop episodes at 25 ms: ``n`` per (variant, task), the first round(n * rate) successful."""
+    rows = [{"variant": v, "role": "baseline" if v.startswith("fixed") else "time-aware", "mode": "", "dt_ms": 25.0,
+             "paper_dt_ms": np.nan, "protocol": "ours", "task": task, "seed": 0, "eval_seed": 2,
+             "success_any": float(i < round(n * rate)), "success_final": 0.0, "final": True}
+            for (v, task), rate in success_by.items() for i in range(n)]
+    return pd.DataFrame(rows)
+
+
+def test_comparisons_use_only_the_tasks_both_models_ran():
+    from evaluate.study import tables
+
+    # tawm-euler on two tasks (easy 1.0, hard 0.0), fixed-25ms on the easy one only (0.9): pooled, tawm's
+    # 0.5 is below fixed's 0.9; on the task both ran, tawm's 1.0 is not.
+    ep = _episodes({("tawm-euler", "easy"): 1.0, ("tawm-euler", "hard"): 0.0, ("fixed-25ms", "easy"): 0.9}, n=40)
+    pooled = tables.success(ep)
+    assert pooled.set_index("variant").value.to_dict() == {"fixed-25ms": 0.9, "tawm-euler": 0.5}
+    pair = tables.paired_success(ep, "tawm-euler", ["fixed-25ms", "fixed-5ms"])
+    assert set(pair.against) == {"fixed-25ms"}  # fixed-5ms has no episodes: no pair
+    assert pair.set_index("variant").value.to_dict() == {"fixed-25ms": 0.9, "tawm-euler": 1.0}
+    assert set(pair.n_tasks) == {1}
+    t = {**_tables(FLAT, ERR), "success": pooled, "success_paired": pair}
+    line = _lines(render(SMOKE, t, NONE_MISSING), "- Yes (success at any step)")[0]
+    assert "tawm-euler has 1 [" in line and "against fixed-25ms's 0.9 [" in line and "on 1 task(s) × 1 seed(s)" in line
+
+    err = pd.DataFrame([{"variant": v, "role": "x", "mode": "own", "dt_ms": 25.0, "task": task, "seed": seed,
+                         "update": 1, "value": x, "ci_low": np.nan, "ci_high": np.nan}
+                        for v, task, seed, x in [("tawm-euler", "easy", 0, 1.0), ("tawm-euler", "hard", 0, 5.0),
+                                                 ("tawm-euler", "easy", 1, 1.0), ("fixed-25ms", "easy", 0, 2.0)]])
+    pe = tables.paired_error(err, "tawm-euler", ["fixed-25ms"]).set_index("variant")
+    assert pe.value.to_dict() == {"fixed-25ms": 2.0, "tawm-euler": 1.0} and set(pe.n_seeds) == {1}
