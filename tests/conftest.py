@@ -12,6 +12,17 @@ import pytest
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 
+def pytest_configure(config):
+    """Under pytest-xdist (scripts/test.sh runs one worker per core), each worker's torch gets its
+    share of the cores: two workers each spinning two OpenMP threads on two cores run slower than
+    one. A test that needs a thread count sets its own (test_fused)."""
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "0") or 0)
+    if workers > 1:
+        import torch
+
+        torch.set_num_threads(max(1, (os.cpu_count() or 1) // workers))
+
+
 def record_store(out: Path, task: str = "lever-pull-v3", episodes: int = 4, length: float = 1.0,
                  seed: int = 0, workers_override: int = 1, **kwargs) -> Path:
     """Record a small store with the real recorder (in process unless ``workers_override`` > 1)."""
