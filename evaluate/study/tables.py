@@ -148,17 +148,23 @@ def success(episodes: pd.DataFrame, metric: str = HEADLINE, final: bool = True,
     return pd.DataFrame(rows, columns=cols)
 
 
+def _common_strata(rows: pd.DataFrame, strata: list[str]) -> pd.DataFrame:
+    """The rows in the strata every variant of ``rows`` has (see :func:`shared_strata`)."""
+    if rows.empty:
+        return rows
+    count = rows.groupby(strata, dropna=False).variant.nunique()
+    every = count[count == rows.variant.nunique()].index
+    return rows[pd.MultiIndex.from_frame(rows[strata]).isin(every)]
+
+
 def shared_strata(rows: pd.DataFrame, a: str, b: str, strata: list[str]) -> pd.DataFrame:
     """The rows of variants ``a`` and ``b`` in the strata (per Δt and protocol) both have: a study
     stopped part-way has some variants on fewer tasks or seeds, and a mean over a different task set
     is not a comparison."""
     two = rows[rows.variant.isin([a, b])] if len(rows) else rows
-    if two.empty:
-        return two
-    keys = [k for k in ("protocol", "dt_ms", *strata) if k in two]
-    count = two.groupby(keys, dropna=False).variant.nunique()
-    both = count[count == 2].index
-    return two[pd.MultiIndex.from_frame(two[keys]).isin(both)]
+    if two.variant.nunique() < 2:
+        return two.iloc[:0]
+    return _common_strata(two, [k for k in ("protocol", "dt_ms", *strata) if k in two])
 
 
 def paired(rows: pd.DataFrame, primary: str, others: list[str], strata: list[str], aggregate) -> pd.DataFrame:
@@ -193,16 +199,17 @@ def best_mode(df: pd.DataFrame, lower_is_better: bool, by: tuple[str, ...] = ())
 
 def learning_curves(pe: pd.DataFrame, episodes: pd.DataFrame, dt_ms: float) -> pd.DataFrame:
     """Held-out one-step error and success (at any step) at ``dt_ms`` against updates, per variant
-    (curve variants)."""
+    (curve variants), each checkpoint over the tasks and seeds every curve variant has there."""
     err = one_step_error(pe, final=False)
     curve = err.groupby("variant")["update"].nunique()  # only variants scored at several checkpoints
     err = err[np.isclose(err.dt_ms, dt_ms) & err["update"].notna() & err.variant.isin(curve[curve > 1].index)]
+    err = _common_strata(err, ["update", "task", "seed"])
     err = best_mode(over_seeds(err, [*KEY, "update"]), True, ("update",)).assign(metric="one_step_error")
     if episodes.empty:
         return err
     ours = episodes[(episodes.protocol == "ours") & episodes["update"].notna()]
     curve = ours.groupby("variant")["update"].nunique()
-    ours = ours[ours.variant.isin(curve[curve > 1].index)]
+    ours = _common_strata(ours[ours.variant.isin(curve[curve > 1].index)], ["update", "dt_ms", "task", "seed", "eval_seed"])
     suc = success(ours.assign(final=True), by=("protocol", "update"))
     suc = suc[np.isclose(suc.dt_ms.astype(float), dt_ms)]
     suc = best_mode(suc, False, ("update",)).assign(metric=HEADLINE)

@@ -182,3 +182,16 @@ def test_comparisons_use_only_the_tasks_both_models_ran():
                                                  ("tawm-euler", "easy", 1, 1.0), ("fixed-25ms", "easy", 0, 2.0)]])
     pe = tables.paired_error(err, "tawm-euler", ["fixed-25ms"]).set_index("variant")
     assert pe.value.to_dict() == {"fixed-25ms": 2.0, "tawm-euler": 1.0} and set(pe.n_seeds) == {1}
+
+
+def test_learning_curves_compare_each_checkpoint_over_the_tasks_every_curve_variant_has():
+    from evaluate.study import tables
+
+    pe = pd.DataFrame([{"metric": "frame_rmse", "group": "overall", "horizon": 1, "final": False, "variant": v,
+                        "role": "x", "mode": "own", "dt_ms": 25.0, "task": task, "seed": 0, "update": u, "value": x,
+                        "ci_low": np.nan, "ci_high": np.nan}
+                       for v, task, u, x in [("tawm-euler", "easy", 500, 1.0), ("tawm-euler", "hard", 500, 9.0),
+                                             ("tawm-euler", "easy", 1000, 1.0), ("tawm-euler", "hard", 1000, 9.0),
+                                             ("fixed-25ms", "easy", 500, 2.0), ("fixed-25ms", "easy", 1000, 2.0)]])
+    curves = tables.learning_curves(pe, pd.DataFrame(), 25.0)
+    assert curves.groupby("variant").value.max().to_dict() == {"fixed-25ms": 2.0, "tawm-euler": 1.0}
