@@ -162,7 +162,7 @@ def shared_strata(rows: pd.DataFrame, a: str, b: str, strata: list[str]) -> pd.D
     stopped part-way has some variants on fewer tasks or seeds, and a mean over a different task set
     is not a comparison."""
     two = rows[rows.variant.isin([a, b])] if len(rows) else rows
-    if two.variant.nunique() < 2:
+    if two.empty or two.variant.nunique() < 2:  # (an empty table may have no columns at all)
         return two.iloc[:0]
     return _common_strata(two, [k for k in ("protocol", "dt_ms", *strata) if k in two])
 
