@@ -73,8 +73,8 @@ def render(profile: Profile, t: dict[str, pd.DataFrame], missing: dict[str, list
     ours = _ours(t["success"], "ours")
     baselines = [v.name for v in profile.variants if v.role == "baseline"]
     p, b, ref = profile.primary, profile.reference_baseline, profile.reference_dt_ms
-    s_vs = {o: _ours(_against(t, "success", o), "ours") for o in baselines}
-    e_vs = {o: tables.best_mode(_against(t, "one_step_error", o), lower_is_better=True) for o in baselines}
+    pairs = {o: _versus(t, o) for o in baselines}
+    s_vs, e_vs = {o: v[0] for o, v in pairs.items()}, {o: v[1] for o, v in pairs.items()}
     batch = int(profile.train_args[profile.train_args.index("--batch-size") + 1]) if "--batch-size" in profile.train_args else 256
     cols = ["variant", "mode", "dt_ms", "value", "ci_low", "ci_high", "n_seeds", "n_tasks"]
     lines = [f"# Study `{profile.name}`: the paper's three questions", "", header, "",
@@ -103,6 +103,13 @@ def render(profile: Profile, t: dict[str, pd.DataFrame], missing: dict[str, list
     lines += _selection_section(t.get("selection", pd.DataFrame()))
     lines += _cells_section(t["cells"])
     return "\n".join(lines)
+
+
+def _versus(t: dict[str, pd.DataFrame], other: str) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Success (protocol ours) and one-step error, each at its better mode, of the primary and
+    ``other`` over the strata both have: what a comparison sentence is computed from."""
+    return (_ours(_against(t, "success", other), "ours"),
+            tables.best_mode(_against(t, "one_step_error", other), lower_is_better=True))
 
 
 def _against(t: dict[str, pd.DataFrame], key: str, other: str) -> pd.DataFrame:
@@ -152,8 +159,7 @@ def _paper_section(profile: Profile, paper: pd.DataFrame, missing: list[str]) ->
 def _time_consistency(profile: Profile, t: dict[str, pd.DataFrame], missing: list[str]) -> list[str]:
     lines = ["## Time-consistency options (the primary discounts per second and trains on the window's end reward)", ""]
     for variant in profile.time_consistency:
-        sub_s = _ours(_against(t, "success", variant), "ours")
-        sub_e = tables.best_mode(_against(t, "one_step_error", variant), lower_is_better=True)
+        sub_s, sub_e = _versus(t, variant)
         s = answers.q2({profile.primary: sub_s}, variant, True, "success")
         e = answers.q2({profile.primary: sub_e}, variant, False, "one-step prediction error")
         names = [m for m in missing if f"/{variant}/" in m]
