@@ -31,6 +31,10 @@ class StudyConfig:
     """Torch CPU threads per cell (1 suits a shared CPU; 0: torch's default)."""
     publish: Path | None = None
     """Also copy report.md to PUBLISH/results.md and its figures to PUBLISH/results/ (e.g. docs)."""
+    restore: Path | None = None
+    """A study record (the folder --publish writes, e.g. docs/results/record) whose finished cells
+    are put into --out first, so a fresh clone continues the committed study; the checkpoints and
+    stores it leaves out are recomputed only when a cell still to run needs them."""
     stop_after: Seconds | None = None
     """Start no cell after this much wall time (e.g. 5400s) and write the report from what finished:
     cells already handed to a worker finish (a process pool holds up to workers + 1), the rest are

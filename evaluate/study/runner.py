@@ -15,6 +15,7 @@ from tqdm import tqdm
 from evaluate.study.cells import STUDY_VERSION, Cell, parse, plan, run_cell
 from evaluate.study.config import StudyConfig
 from evaluate.study.profiles import Profile, get_profile
+from evaluate.study.record import read_record, restore, revive, write_record
 from tawm_data.errors import UserError
 from tawm_data.executors import check_scheduler
 
@@ -156,7 +157,9 @@ def run(cfg: StudyConfig, profile: Profile | None = None) -> dict:
     out, data = cfg.out_path(), cfg.data_path()
     check_out(out, profile)
     cells = plan(profile, out, data)
-    status = initial_status(cells, read_markers(out / "cells", cells))
+    restored = read_record(cfg.restore, out, data, profile) if cfg.restore is not None else {}
+    status = initial_status(cells, {**restored, **read_markers(out / "cells", cells)})
+    revive(cells, status)
     if cfg.list:
         for c in cells:
             print(f"{status[c.name]['status']:<12} {c.name}  [{c.stage} {' '.join(c.argv)}]")
@@ -170,6 +173,7 @@ def run(cfg: StudyConfig, profile: Profile | None = None) -> dict:
     check_stores(cells, {n for n, s in status.items() if s["status"] == "reused"}, profile)
 
     (out / "cells").mkdir(parents=True, exist_ok=True)
+    restore(cfg.restore, out, restored)
     (out / "study.json").write_text(json.dumps({"study_version": STUDY_VERSION, "profile": profile.name}) + "\n")
     start = time.perf_counter()
     executed = execute(cells, cfg, out / "cells", status)
@@ -180,4 +184,5 @@ def run(cfg: StudyConfig, profile: Profile | None = None) -> dict:
         from evaluate.study.report import publish
 
         paths["published"] = publish(out, cfg.publish)
+        paths["record"] = write_record(out, data, profile, cells, status, cfg.publish / "results" / "record")
     return {**paths, "status": status, "executed": executed}

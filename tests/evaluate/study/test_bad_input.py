@@ -61,3 +61,18 @@ def test_bad_workers_and_device(monkeypatch, capsys, tmp_path):
     assert "unknown device" in _refused(monkeypatch, capsys, "--profile", "smoke", "--out", tmp_path / "o",
                                         "--device", "tpu")
     assert not (tmp_path / "o").exists()
+
+
+def test_a_record_that_is_not_one_or_of_another_study(monkeypatch, capsys, tmp_path):
+    out, data, record = tmp_path / "out", tmp_path / "data", tmp_path / "record"
+    record.mkdir()
+    args = ("--profile", "smoke", "--out", out, "--data", data, "--restore", record)
+    assert "no record.json there" in _refused(monkeypatch, capsys, *args)
+    manifest = {"study_version": 0, "profile": "smoke", "out": str(out), "data": str(data), "cells": {}}
+    (record / "record.json").write_text(json.dumps(manifest))
+    assert "a record of study version 0" in _refused(monkeypatch, capsys, *args)
+    from evaluate.study.cells import STUDY_VERSION
+
+    (record / "record.json").write_text(json.dumps({**manifest, "study_version": STUDY_VERSION, "out": "elsewhere"}))
+    assert "its cells name --out elsewhere" in _refused(monkeypatch, capsys, *args)
+    assert not out.exists() and not data.exists()

@@ -1,0 +1,150 @@
+"""A study's record: the finished cells' markers and the light outputs the report reads (tables,
+metrics, selections), without checkpoints, stores or figures, so it is small enough to commit.
+
+``--publish DIR`` writes it to ``DIR/results/record``; ``--restore`` puts it back into a results
+folder, so a fresh clone's study continues the committed one instead of starting from nothing.
+What a record leaves out is listed per cell; a restored cell whose left-out files are missing is
+*light*: it counts as finished for the report, and is run again (deterministically: same seed,
+same arguments) only when a cell still to run needs its outputs (:func:`revive`).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+from evaluate.study.cells import STUDY_VERSION, Cell
+from evaluate.study.profiles import Profile
+from tawm_data.errors import UserError
+
+KEEP = ("*.parquet", "metrics.csv", "selection.csv", "config.json", "provenance.json")
+"""What a record keeps of a cell's folder: the tables the report reads and what identifies the run.
+Left out: checkpoints (the select cell's link among them), stores, figures, csv copies of the
+parquet tables, per-episode files."""
+MANIFEST = "record.json"
+
+
+def _kept(path: Path) -> bool:
+    return path.suffix != ".zarr" and any(path.match(p) for p in KEEP)
+
+
+def _outputs(cell: Cell) -> list[Path]:
+    """Every file a finished cell wrote: its folder's files (a store: the store itself), plus the
+    select cell's link, which sits beside the checkpoints, outside its folder."""
+    out = Path(cell.out)
+    if out.suffix == ".zarr":
+        return [out]
+    files = sorted(p for p in out.rglob("*") if p.is_file()) if out.is_dir() else []
+    if cell.stage == "select":
+        from evaluate.closed_loop.select import LINK
+
+        files.append(out.parent / "checkpoints" / LINK)
+    return files
+
+
+def write_record(out: Path, data: Path, profile: Profile, cells: list[Cell], status: dict[str, dict],
+                 target: Path) -> Path:
+    """The record of every finished cell of ``out`` into ``target`` (replaced): markers, light
+    files (paths relative to ``out``) and ``record.json`` naming what each cell left out."""
+    if target.exists():
+        shutil.rmtree(target)
+    (target / "cells").mkdir(parents=True)
+    manifest = {"study_version": STUDY_VERSION, "profile": profile.name, "out": str(out), "data": str(data),
+                "cells": {}}
+    for c in cells:
+        if status[c.name]["status"] not in ("done", "reused"):
+            continue
+        marker = json.loads((out / "cells" / c.marker).read_text())
+        # A restored cell's files are its record's: what that left out is still left out.
+        left = marker.pop("left_out", [])
+        for key in ("log", "kept", "restored_from"):  # the log: long, and not read by the report
+            marker.pop(key, None)
+        (target / "cells" / c.marker).write_text(json.dumps(marker, indent=1) + "\n")
+        kept = []
+        for f in _outputs(c):
+            rel = _relative(f, out, data)
+            if rel is None or not _kept(f):
+                left += [] if str(f) in left else [str(f)]
+                continue
+            if f.exists():
+                (target / "files" / rel).parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(f, target / "files" / rel)
+                kept.append(str(rel))
+        manifest["cells"][c.name] = {"digest": c.digest, "kept": kept, "left_out": left}
+    (target / MANIFEST).write_text(json.dumps(manifest, indent=1) + "\n")
+    return target
+
+
+def _relative(path: Path, out: Path, data: Path) -> Path | None:
+    try:
+        return path.relative_to(out)
+    except ValueError:
+        return None  # outside the results folder (a store in --data): never copied
+
+
+def read_record(record: Path, out: Path, data: Path, profile: Profile) -> dict[str, dict]:
+    """The markers of a record's cells that ``out`` does not have yet, each noting what the record
+    left out; checks the record fits this study. Writes nothing."""
+    path = record / MANIFEST
+    if not path.is_file():
+        raise UserError(f"--restore {record}: no {MANIFEST} there; pass the folder --publish wrote "
+                        "(PUBLISH/results/record)")
+    manifest = json.loads(path.read_text())
+    if manifest["study_version"] != STUDY_VERSION or manifest["profile"] != profile.name:
+        raise UserError(f"--restore {record}: a record of study version {manifest['study_version']} (profile "
+                        f"{manifest['profile']}), not version {STUDY_VERSION} (profile {profile.name}): "
+                        "run without --restore")
+    if (manifest["out"], manifest["data"]) != (str(out), str(data)):
+        raise UserError(f"--restore {record}: its cells name --out {manifest['out']} --data {manifest['data']} "
+                        "in their arguments: pass those to continue it")
+    markers = {}
+    for name, entry in manifest["cells"].items():
+        marker = name.replace("/", "__") + ".json"
+        if not (out / "cells" / marker).exists():
+            markers[name] = {**json.loads((record / "cells" / marker).read_text()), "restored_from": str(record),
+                             "left_out": entry["left_out"], "kept": entry["kept"]}
+    return markers
+
+
+def restore(record: Path, out: Path, markers: dict[str, dict]) -> None:
+    """Write ``read_record``'s markers and their kept files into ``out``."""
+    (out / "cells").mkdir(parents=True, exist_ok=True)
+    for name, marker in markers.items():
+        for rel in marker["kept"]:
+            (out / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(record / "files" / rel, out / rel)
+        (out / "cells" / (name.replace("/", "__") + ".json")).write_text(json.dumps(marker, indent=1) + "\n")
+
+
+def light(marker: dict) -> bool:
+    """A restored cell some of whose left-out outputs are not here (yet)."""
+    return any(not Path(p).exists() for p in marker.get("left_out", ()))
+
+
+def revive(cells: list[Cell], status: dict[str, dict]) -> list[str]:
+    """Mark for running again every light finished cell that a cell still to run needs, with its
+    own light inputs, and every finished cell that wrote inside the folder of one run again (a
+    training run replaces its folder, the selection in it included). Returns their names."""
+    by_name = {c.name: c for c in cells}
+    todo = [c for c in cells if status[c.name]["status"] == "todo"]
+    while todo:
+        c = todo.pop()
+        for d in c.deps:
+            if status[d]["status"] == "reused" and light(status[d]):
+                status[d] = {"status": "todo", "revived": True}
+                todo += [by_name[d], *_inside(cells, status, by_name[d])]
+    return [c.name for c in cells if status[c.name].get("revived")]
+
+
+def _inside(cells: list[Cell], status: dict[str, dict], rerun: Cell) -> list[Cell]:
+    """Finished cells whose outputs lie in ``rerun``'s folder: they are run again after it."""
+    if Path(rerun.out).suffix == ".zarr":
+        return []
+    top = Path(rerun.out)
+    found = []
+    for c in cells:
+        if c is not rerun and status[c.name]["status"] == "reused" and top in Path(c.out).parents:
+            status[c.name] = {"status": "todo", "revived": True}
+            found.append(c)
+    return found

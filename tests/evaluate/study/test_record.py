@@ -1,0 +1,125 @@
+"""A study's record (``--publish`` writes it, ``--restore`` reads it): a fresh clone continues the
+committed study, reporting the same tables, and recomputes a left-out checkpoint or store only
+when a cell still to run needs it — with the same result as the first time."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+
+import pandas as pd
+import pytest
+
+from evaluate.study import runner
+from evaluate.study.config import StudyConfig
+from evaluate.study.profiles import SMOKE
+from tawm_data.errors import UserError
+
+NEEDED = "closed_loop/ours/tawm-euler/lever-pull-v3/seed0"
+
+
+def _profile():
+    variants = tuple(v for v in SMOKE.variants if v.name == "tawm-euler")
+    return dataclasses.replace(SMOKE, variants=variants, collect_args=("--episodes", "4", "--physics-dt", "2.5ms"))
+
+
+@pytest.fixture(scope="module")
+def published(tmp_path_factory):
+    root = tmp_path_factory.mktemp("record")
+    cfg = StudyConfig(profile="smoke", out=root / "out", data=root / "data", device="cpu", progress=False,
+                      publish=root / "docs")
+    res = runner.run(cfg, _profile())
+    assert {s["status"] for s in res["status"].values()} == {"done"}
+    keep = root / "first"
+    shutil.copytree(cfg.out_path(), keep)
+    return cfg, res, keep
+
+
+def _fresh_clone(cfg: StudyConfig) -> None:
+    shutil.rmtree(cfg.out_path())
+    shutil.rmtree(cfg.data_path(), ignore_errors=True)
+
+
+def _ran(monkeypatch) -> list[str]:
+    calls: list[str] = []
+    real = runner.run_cell
+
+    def spy(stage, args, threads):
+        calls.append(args[args.index("--out") + 1] if "--out" in args else args[args.index("--run") + 1])
+        return real(stage, args, threads)
+
+    monkeypatch.setattr(runner, "run_cell", spy)
+    return calls
+
+
+def test_the_record_has_every_finished_cell_and_no_checkpoint_or_store(published):
+    cfg, res, _ = published
+    record = res["record"]
+    manifest = json.loads((record / "record.json").read_text())
+    assert set(manifest["cells"]) == set(res["status"])
+    files = [p for p in record.rglob("*") if p.is_file()]
+    assert not [p for p in files if p.suffix == ".pt" or ".zarr" in str(p)]
+    assert (record / "files" / "runs" / "tawm-euler-lever-pull-v3-seed0" / "metrics.csv").exists()
+    train = manifest["cells"]["train/tawm-euler/lever-pull-v3/seed0"]
+    assert any(p.endswith(".pt") for p in train["left_out"]) and "config.json" in " ".join(train["kept"])
+    assert manifest["cells"]["collect/lever-pull-v3"]["left_out"] == [str(cfg.data_path() / "lever-pull-v3.zarr")]
+
+
+def test_a_fresh_clone_restores_the_study_runs_nothing_and_reports_the_same(published, monkeypatch):
+    cfg, res, first = published
+    _fresh_clone(cfg)
+    calls = _ran(monkeypatch)
+    again = runner.run(dataclasses.replace(cfg, publish=cfg.publish.with_name("docs-again"), restore=res["record"]),
+                       _profile())
+    assert again["executed"] == 0 and calls == []
+    # Published again, the restored cells keep what the first record left out (the next clone
+    # must know the checkpoints are missing).
+    manifests = [json.loads((r / "record.json").read_text())["cells"] for r in (res["record"], again["record"])]
+    assert manifests[0] == manifests[1]
+    assert {s["status"] for s in again["status"].values()} == {"reused"}
+    for table in ("success", "one_step_error", "learning_curves", "selection", "validation"):
+        pd.testing.assert_frame_equal(pd.read_parquet(cfg.out_path() / "tables" / f"{table}.parquet"),
+                                      pd.read_parquet(first / "tables" / f"{table}.parquet"))
+    assert not cfg.data_path().exists()  # no store recorded: no cell needed one
+
+
+@pytest.mark.parametrize("needed, where", [
+    (NEEDED, "closed_loop/ours/lever-pull-v3/tawm-euler-seed0"),
+    # A curve point needs only the training run, but retraining replaces the run's folder, so the
+    # selection inside it is made again too.
+    (NEEDED + "/update2", "curves/closed_loop/ours/lever-pull-v3/tawm-euler-seed0-update2"),
+])
+def test_a_cell_still_to_run_recomputes_exactly_the_left_out_inputs_it_needs(published, monkeypatch, needed, where):
+    cfg, res, first = published
+    _fresh_clone(cfg)
+    runner.run(dataclasses.replace(cfg, publish=None, restore=res["record"]), _profile())
+    (cfg.out_path() / "cells" / (needed.replace("/", "__") + ".json")).unlink()
+    calls = _ran(monkeypatch)
+    again = runner.run(dataclasses.replace(cfg, publish=None), _profile())
+    run = "runs/tawm-euler-lever-pull-v3-seed0"
+    out = cfg.out_path()
+    assert sorted(calls) == sorted([str(cfg.data_path() / "lever-pull-v3.zarr"), str(out / run), str(out / run),
+                                    str(out / where)])
+    assert again["executed"] == 4
+    # A checkpoint's hash covers its provenance (when it was written), so it names the new file;
+    # latency is wall time.
+    episodes = [pd.read_parquet(root / where / "episodes.parquet").drop(columns=["checkpoint", "cell_id", "latency_ms"])
+                for root in (out, first)]
+    pd.testing.assert_frame_equal(*episodes)
+    metrics = [pd.read_csv(root / run / "metrics.csv").filter(like="loss") for root in (out, first)]
+    pd.testing.assert_frame_equal(*metrics)
+    for table in ("selection", "success", "validation"):
+        pd.testing.assert_frame_equal(*[pd.read_parquet(root / "tables" / f"{table}.parquet").drop(columns="wall_s", errors="ignore")
+                                        for root in (out, first)])
+
+
+def test_a_record_of_other_paths_or_no_record_is_refused_writing_nothing(published, tmp_path):
+    cfg, res, _ = published
+    other = StudyConfig(profile="smoke", out=tmp_path / "out", data=tmp_path / "data", device="cpu",
+                        progress=False, restore=res["record"])
+    with pytest.raises(UserError, match="--out .* --data .* in their arguments"):
+        runner.run(other, _profile())
+    with pytest.raises(UserError, match="no record.json there"):
+        runner.run(dataclasses.replace(other, restore=tmp_path), _profile())
+    assert not (tmp_path / "out").exists()
