@@ -182,7 +182,9 @@ DEFAULT = Profile(
     # 100 episodes: the trainer's stratified 0.75/0.05/0.2 split needs them for 5 validation and
     # 20 test episodes with every behaviour kind in each (tawm_data.collect's default).
     collect_args=("--episodes", "100", "--seed", "0"),
-    train_args=("--updates", "2000", "--checkpoint-every", "500", "--batch-size", "256"),
+    # 3 000 updates: the main job's budget, which issue 13's targets were met with; at 2 000 the
+    # handle-pull prior's validation success was 0.26 (0.77 at 3 000).
+    train_args=("--updates", "3000", "--checkpoint-every", "500", "--batch-size", "256"),
     variants=_variants(("--mts3.window", "11", "--mts3.sequence-windows", "8", "--batch-size", "64"),
                        ("2.5ms", "5ms", "10ms", "25ms", "50ms"), _LONG_GRID, ()),
     long_hold_args=(*LONG_HOLDS, "--episodes", "40"),
