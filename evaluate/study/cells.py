@@ -139,9 +139,11 @@ def run_cell(stage: str, args: list[str], threads: int) -> dict:
 # -- the plan ------------------------------------------------------------------------------------
 def plan(profile: Profile, out: Path, data: Path) -> list[Cell]:
     """Every cell of the profile, dependencies first, in the order they are started: the stores and
-    references of every task, then seed by seed, variant by variant (the profile's order), task by
-    task (a long-hold store just before its first variant) — so a study stopped part-way has every
-    task of its first seeds and variants."""
+    references of every task; then the comparison every question needs (``profile.first``: the
+    time-aware model and the 25 ms baseline) for every seed; then the other variants, seed by seed —
+    each part variant by variant (the profile's order), task by task, a long-hold store just before
+    its first variant. A study stopped part-way (or carried over sessions by its record) answers the
+    three questions over seeds first, then widens to the other variants."""
     cells: list[Cell] = []
     stores: dict[tuple[str, str], Cell] = {}
     for task in profile.tasks:
@@ -151,17 +153,20 @@ def plan(profile: Profile, out: Path, data: Path) -> list[Cell]:
         cells.append(collect)
         stores[task, "main"] = collect
         cells += _baselines(profile, out, task, collect)
-    for seed in profile.seeds:
-        for v in profile.variants:
-            for task in profile.tasks:
-                if (task, v.store) not in stores:  # the long-hold store, planned just before its first use
-                    long = data / f"{task}-long-holds.zarr"
-                    stores[task, v.store] = Cell(f"collect/{task}/long-holds", "collect",
-                                                 ("--task", task, "--out", str(long), *profile.long_hold_args),
-                                                 runtime=("--resume", "--workers", "1"), out=str(long),
-                                                 facts={"task": task})
-                    cells.append(stores[task, v.store])
-                cells += _variant_cells(profile, out, v, task, seed, stores[task, v.store])
+    first = [v for v in profile.variants if v.name in profile.first]
+    rest = [v for v in profile.variants if v.name not in profile.first]
+    for group in (first, rest):
+        for seed in profile.seeds:
+            for v in group:
+                for task in profile.tasks:
+                    if (task, v.store) not in stores:  # the long-hold store, planned just before its first use
+                        long = data / f"{task}-long-holds.zarr"
+                        stores[task, v.store] = Cell(f"collect/{task}/long-holds", "collect",
+                                                     ("--task", task, "--out", str(long), *profile.long_hold_args),
+                                                     runtime=("--resume", "--workers", "1"), out=str(long),
+                                                     facts={"task": task})
+                        cells.append(stores[task, v.store])
+                    cells += _variant_cells(profile, out, v, task, seed, stores[task, v.store])
     return cells
 
 

@@ -83,6 +83,9 @@ class Profile:
     reference_baseline: str = "fixed-25ms"
     """The baseline at the default rate (docs/design.md §1: the paper's baseline acts every 25 ms)."""
     reference_dt_ms: float = 25.0
+    first: tuple[str, ...] = ("tawm-euler", "fixed-25ms")
+    """Variants run for every seed before any other variant starts (cells.plan): the comparison
+    all three questions rest on, so a part-way study has its intervals over seeds first."""
     rk4: str = "tawm-rk4-paper"
     time_consistency: tuple[str, ...] = ("tawm-euler-discount-per-step", "tawm-euler-integrated-reward")
     """Variants compared with the primary (the default: discount per second, end-of-window reward):

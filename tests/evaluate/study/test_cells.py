@@ -79,9 +79,15 @@ def test_the_answers_use_the_selected_checkpoints_and_the_curves_every_saved_one
     assert names["closed_loop/ours/tawm-euler/lever-pull-v3/seed0"].argv[1].endswith("update_00000004.pt")
 
 
-def test_cells_are_planned_seed_by_seed_then_variant_by_variant_then_task_by_task():
-    profile = dataclasses.replace(PROFILES["default"])
+def test_the_core_comparison_is_planned_for_every_seed_before_the_other_variants():
+    profile = PROFILES["default"]
     trains = [c.facts for c in plan(profile, Path("o"), Path("d")) if c.stage == "train"]
-    order = [(f["seed"], [v.name for v in profile.variants].index(f["variant"]), profile.tasks.index(f["task"]))
+    names = [v.name for v in profile.variants]
+    order = [(f["variant"] not in profile.first, f["seed"], names.index(f["variant"]), profile.tasks.index(f["task"]))
              for f in trains]
-    assert order == sorted(order) and trains[0]["variant"] == "tawm-euler" and trains[3]["variant"] == "fixed-25ms"
+    assert order == sorted(order)
+    core = len(profile.seeds) * len(profile.tasks) * 2
+    assert {f["variant"] for f in trains[:core]} == {"tawm-euler", "fixed-25ms"} == set(profile.first)
+    assert [f["seed"] for f in trains[:core]] == sorted(f["seed"] for f in trains[:core])
+    assert trains[0]["variant"] == "tawm-euler" and trains[3]["variant"] == "fixed-25ms"
+    assert trains[core]["variant"] == "fixed-5ms" and trains[core]["seed"] == 0
