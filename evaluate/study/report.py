@@ -74,22 +74,33 @@ def render(profile: Profile, t: dict[str, pd.DataFrame], missing: dict[str, list
     baselines = [v.name for v in profile.variants if v.role == "baseline"]
     p, b, ref = profile.primary, profile.reference_baseline, profile.reference_dt_ms
     pairs = {o: _versus(t, o) for o in baselines}
-    s_vs, e_vs = {o: v[0] for o, v in pairs.items()}, {o: v[1] for o, v in pairs.items()}
+    s_vs, e_vs, a_vs = ({o: v[i] for o, v in pairs.items()} for i in range(3))
+    ahead = tables.best_mode(t["error_ahead"], lower_is_better=True) if "error_ahead" in t else None
+    ahead_what = f"frame error {tables.AHEAD_S:g} s ahead"
     batch = int(profile.train_args[profile.train_args.index("--batch-size") + 1]) if "--batch-size" in profile.train_args else 256
     cols = ["variant", "mode", "dt_ms", "value", "ci_low", "ci_high", "n_seeds", "n_tasks"]
     lines = [f"# Study `{profile.name}`: the paper's three questions", "", header, "",
              f"## 1. {QUESTIONS['q1']}", "",
              "- " + _missing(answers.q1(s_vs.get(b, ours), p, b, ref, True, "success at any step"), missing["control"]),
-             "- " + _missing(answers.q1(e_vs.get(b, err), p, b, ref, False, "one-step prediction error"), missing["prediction"]), "",
+             "- " + _missing(answers.q1(e_vs.get(b, err), p, b, ref, False, "one-step prediction error"), missing["prediction"]),
+             *(["- " + _missing(answers.q1(a_vs.get(b, ahead), p, b, ref, False, ahead_what), missing["prediction"])]
+               if ahead is not None else []), "",
              "Rests on `tables/success.csv` (protocol ours; figure `figures/success_vs_dt.png`) and "
              "`tables/one_step_error.csv` (figure `figures/error_vs_dt.png`).", "",
              "![success against Δt](figures/success_vs_dt.png)", "", "![error against Δt](figures/error_vs_dt.png)", "",
              *_coverage(ours, p), f"## 2. {QUESTIONS['q2']}", "",
              "- " + _missing(answers.q2(s_vs, p, True, "success at any step"), missing["control"]),
-             "- " + _missing(answers.q2(e_vs, p, False, "one-step prediction error"), missing["prediction"]), "",
+             "- " + _missing(answers.q2(e_vs, p, False, "one-step prediction error"), missing["prediction"]),
+             *(["- " + _missing(answers.q2(a_vs, p, False, ahead_what), missing["prediction"])] if ahead is not None else []),
+             "",
              "### Success at any step, protocol ours (95 % CI over seeds and episodes)", "", _md(ours, [*cols, "n"]), "",
              "### One-step held-out prediction error (95 % CI over seeds; one seed: over test episodes)", "",
              _md(err, cols), "",
+             *([f"### Held-out frame error {tables.AHEAD_S:g} s ahead (the horizon closest to it at each Δt, `horizon_ms`; "
+                "95 % CI as above)", "", _md(ahead, [*cols[:3], "horizon_ms", *cols[3:]]), "",
+                "One step ahead, the references (hold, constant velocity) are near-exact at short Δt and every "
+                "latent model carries its readout's error; a quarter second ahead the frames have moved, which is "
+                "where a model's dynamics show (`tables/error_ahead.csv`).", ""] if ahead is not None else []),
              f"## 3. {QUESTIONS['q3']}", "",
              "- " + _missing(answers.q3(t["learning_curves"], p, b, "one_step_error", batch, False,
                                         f"held-out one-step error at {ref:g} ms"), missing["curves"]),
@@ -105,11 +116,13 @@ def render(profile: Profile, t: dict[str, pd.DataFrame], missing: dict[str, list
     return "\n".join(lines)
 
 
-def _versus(t: dict[str, pd.DataFrame], other: str) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Success (protocol ours) and one-step error, each at its better mode, of the primary and
-    ``other`` over the strata both have: what a comparison sentence is computed from."""
+def _versus(t: dict[str, pd.DataFrame], other: str) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame | None]:
+    """Success (protocol ours), one-step error and the error a quarter second ahead, each at its
+    better mode, of the primary and ``other`` over the strata both have: what a comparison
+    sentence is computed from."""
+    ahead = tables.best_mode(_against(t, "error_ahead", other), lower_is_better=True) if "error_ahead" in t else None
     return (_ours(_against(t, "success", other), "ours"),
-            tables.best_mode(_against(t, "one_step_error", other), lower_is_better=True))
+            tables.best_mode(_against(t, "one_step_error", other), lower_is_better=True), ahead)
 
 
 def _against(t: dict[str, pd.DataFrame], key: str, other: str) -> pd.DataFrame:
@@ -159,11 +172,13 @@ def _paper_section(profile: Profile, paper: pd.DataFrame, missing: list[str]) ->
 def _time_consistency(profile: Profile, t: dict[str, pd.DataFrame], missing: list[str]) -> list[str]:
     lines = ["## Time-consistency options (the primary discounts per second and trains on the window's end reward)", ""]
     for variant in profile.time_consistency:
-        sub_s, sub_e = _versus(t, variant)
+        sub_s, sub_e, sub_a = _versus(t, variant)
         s = answers.q2({profile.primary: sub_s}, variant, True, "success")
         e = answers.q2({profile.primary: sub_e}, variant, False, "one-step prediction error")
+        a = answers.q2({profile.primary: sub_a}, variant, False, f"frame error {tables.AHEAD_S:g} s ahead") \
+            if sub_a is not None else None
         names = [m for m in missing if f"/{variant}/" in m]
-        found = [line for line in (s, e) if line is not None]
+        found = [line for line in (s, e, a) if line is not None]
         lines += [f"- {line}" for line in found] or [f"- {variant}: {_missing(None, names)}"]
     return lines + [""]
 
@@ -214,10 +229,13 @@ def missing_cells(cells: list[Cell], status: dict[str, dict], profile: Profile) 
 def build_tables(cells: list[Cell], status: dict[str, dict], profile: Profile) -> dict[str, pd.DataFrame]:
     pe, episodes = tables.prediction_rows(cells, status), tables.episode_rows(cells, status)
     success, err = tables.success(episodes), tables.one_step_error(pe)  # success at any step (tables.HEADLINE)
+    ahead, by_ahead = tables.error_ahead(pe), [*tables.KEY, "horizon_ms"]
     others = [v.name for v in profile.variants if v.name != profile.primary]
     return {"cells": tables.cell_table(cells, status), "prediction_error": pe, "episodes": episodes,
             "validation": tables.validation_rows(cells, status), "selection": tables.selection_rows(cells, status),
             "one_step_error": tables.over_seeds(err), "success": success,
+            "error_ahead": tables.over_seeds(ahead, by_ahead),
+            "error_ahead_paired": tables.paired_error(ahead, profile.primary, others, by_ahead),
             "one_step_error_paired": tables.paired_error(err, profile.primary, others),
             "success_paired": tables.paired_success(episodes, profile.primary, others),
             "learning_curves": tables.learning_curves(pe, episodes, profile.reference_dt_ms),

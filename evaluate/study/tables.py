@@ -108,6 +108,32 @@ def one_step_error(pe: pd.DataFrame, final: bool = True) -> pd.DataFrame:
     return sel[[*KEY, "task", "seed", "update", "value", "ci_low", "ci_high"]].reset_index(drop=True)
 
 
+AHEAD_S = 0.25
+"""The physical horizon of the report's second prediction measure (issue 13's frame-error target)."""
+
+
+def error_ahead(pe: pd.DataFrame, seconds: float = AHEAD_S, final: bool = True) -> pd.DataFrame:
+    """Frame RMSE over all groups ``seconds`` of simulated time ahead, per cell (the columns of
+    :func:`one_step_error`): at each Δt the horizon closest to it among those every row of that Δt
+    was scored at, so all models of a Δt are read at the same horizon (20 ms: 12 steps, 240 ms)."""
+    columns = [*KEY, "task", "seed", "update", "value", "ci_low", "ci_high", "horizon_ms"]
+    if pe.empty:
+        return pd.DataFrame(columns=columns)
+    sel = pe[(pe.metric == "frame_rmse") & (pe.group == "overall") & (pe.horizon >= 1)]
+    if final:
+        sel = sel[sel.final.astype(bool)]
+    keep = []
+    for _, rows in sel.groupby("dt_ms"):
+        by_model = rows.groupby(["variant", "mode", "task", "seed"], dropna=False)
+        shared = set.intersection(*(set(g.horizon_ms) for _, g in by_model))
+        if shared:
+            best = min(shared, key=lambda h: (abs(h - 1000 * seconds), h))
+            keep.append(rows[rows.horizon_ms == best])
+    sel = pd.concat(keep) if keep else sel.iloc[:0]
+    sel = sel.assign(mode=sel["mode"].fillna("").replace("", "own"))
+    return sel[columns].reset_index(drop=True)
+
+
 def over_seeds(df: pd.DataFrame, by: list[str] = KEY) -> pd.DataFrame:
     """Mean over tasks per seed, then mean and t-interval over seeds (see the module docstring)."""
     rows = []
@@ -182,10 +208,10 @@ def paired_success(episodes: pd.DataFrame, primary: str, others: list[str]) -> p
     return paired(ep, primary, others, ["task", "seed", "eval_seed"], success)
 
 
-def paired_error(rows: pd.DataFrame, primary: str, others: list[str]) -> pd.DataFrame:
-    """:func:`over_seeds` of ``primary`` and each of ``others`` (``rows``: :func:`one_step_error`),
-    over the (task, training seed) cells both have."""
-    return paired(rows, primary, others, ["task", "seed"], over_seeds)
+def paired_error(rows: pd.DataFrame, primary: str, others: list[str], by: list[str] = KEY) -> pd.DataFrame:
+    """:func:`over_seeds` of ``primary`` and each of ``others`` (``rows``: :func:`one_step_error`
+    or :func:`error_ahead`), over the (task, training seed) cells both have."""
+    return paired(rows, primary, others, ["task", "seed"], lambda r: over_seeds(r, by))
 
 
 def best_mode(df: pd.DataFrame, lower_is_better: bool, by: tuple[str, ...] = ()) -> pd.DataFrame:

@@ -195,3 +195,28 @@ def test_learning_curves_compare_each_checkpoint_over_the_tasks_every_curve_vari
                                              ("fixed-25ms", "easy", 500, 2.0), ("fixed-25ms", "easy", 1000, 2.0)]])
     curves = tables.learning_curves(pe, pd.DataFrame(), 25.0)
     assert curves.groupby("variant").value.max().to_dict() == {"fixed-25ms": 2.0, "tawm-euler": 1.0}
+
+
+def test_the_error_a_quarter_second_ahead_reads_every_model_at_one_shared_horizon():
+    from evaluate.study import tables
+
+    def row(variant, dt, horizon, value, group="overall", metric="frame_rmse"):
+        return {"variant": variant, "role": "x", "mode": "", "task": "t", "seed": 0, "update": np.nan, "final": True,
+                "dt_ms": dt, "horizon": horizon, "horizon_ms": horizon * dt, "metric": metric, "group": group,
+                "value": value, "ci_low": value - .01, "ci_high": value + .01}
+
+    pe = pd.DataFrame([row("tawm-euler", 20.0, h, h / 10) for h in (1, 5, 12, 20)] +
+                      [row("hold", 20.0, h, h / 5) for h in (1, 12, 13)] +  # 13 steps: not every model has it
+                      [row("tawm-euler", 50.0, h, 7.0 + h) for h in (1, 5)] +
+                      [row("tawm-euler", 20.0, 12, 99.0, group="hand"), row("tawm-euler", 20.0, 12, 99.0, metric="frame_skill_cv")])
+    got = tables.error_ahead(pe).set_index(["variant", "dt_ms"])
+    assert got.horizon_ms.to_dict() == {("tawm-euler", 20.0): 240.0, ("hold", 20.0): 240.0, ("tawm-euler", 50.0): 250.0}
+    assert got.value.to_dict() == {("tawm-euler", 20.0): 1.2, ("hold", 20.0): 2.4, ("tawm-euler", 50.0): 12.0}
+    assert set(got["mode"]) == {"own"}
+
+    t = {**_tables(FLAT, ERR), "error_ahead": _rows({"tawm-euler": {5: 1.0, 25: 1.0, 50: 1.0},
+                                                     "fixed-25ms": {5: 3.0, 25: 2.0, 50: 3.0}}, horizon_ms=250.0)}
+    md = render(SMOKE, t, NONE_MISSING)
+    assert _lines(md, "- Yes (frame error 0.25 s ahead)")[0].count("better than it") == 1
+    assert "against fixed-25ms on 3 task(s) × 3 seed(s) it is better at 5, 25, 50 ms" in _lines(md, "- By frame error 0.25 s ahead")[0]
+    assert "### Held-out frame error 0.25 s ahead" in md
