@@ -33,8 +33,23 @@ BLOCKS = ((4, 3), (7, 4), (11, 3), (14, 4))
 def _as_quat(source: str, block: np.ndarray) -> np.ndarray:
     # Tasks that report a geom's or site's orientation do so via scipy (x, y, z, w order).
     if source.endswith("xmat"):
-        return Rotation.from_matrix(block.reshape(-1, 3, 3)).as_quat().reshape(*block.shape[:-1], 4)
+        return matrix_to_quat(block.reshape(-1, 3, 3)).reshape(*block.shape[:-1], 4)
     return block
+
+
+_EYE = np.eye(3)
+
+
+def matrix_to_quat(matrices: np.ndarray) -> np.ndarray:
+    """``Rotation.from_matrix(matrices).as_quat()``, bit for bit, at a quarter of its cost on a few
+    matrices (a policy's observation at every hold boundary). scipy orthogonalises a matrix first
+    unless its Gram matrix is within 1e-12 of the identity (and refuses a reflection); MuJoCo's are
+    within ~1e-16, so after the same test, tightened, scipy's own conversion runs with
+    ``assume_valid``. Any matrix that fails the test takes scipy's full path."""
+    gram = matrices @ matrices.transpose(0, 2, 1)
+    if np.abs(gram - _EYE).max(initial=0.0) <= 1e-12 and (np.linalg.det(matrices) > 0).all():
+        return Rotation.from_matrix(matrices, assume_valid=True).as_quat()
+    return Rotation.from_matrix(matrices).as_quat()
 
 
 @dataclass(frozen=True)

@@ -104,3 +104,24 @@ def test_metaworlds_own_step_shows_the_goal():
         warnings.simplefilter("ignore")
         obs, *_ = env.step(np.zeros(4, dtype=np.float32))
     assert np.array_equal(obs[-3:], np.asarray(env._target_pos)) and np.any(obs[-3:] != 0)
+
+
+def test_the_fast_quaternion_is_scipys_bit_for_bit_and_falls_back_where_scipy_would_orthogonalise():
+    from scipy.spatial.transform import Rotation
+
+    from tawm_data.frames import matrix_to_quat
+
+    rng = np.random.default_rng(0)
+    quats = rng.normal(size=(300, 4))
+    mats = np.empty((300, 9))
+    for q, m in zip(quats / np.linalg.norm(quats, axis=1, keepdims=True), mats, strict=True):
+        mujoco.mju_quat2Mat(m, q)  # how MuJoCo makes geom_xmat / site_xmat
+    mats = mats.reshape(-1, 3, 3)
+    for batch in (mats[:1], mats[:2], mats):
+        assert np.array_equal(matrix_to_quat(batch), Rotation.from_matrix(batch).as_quat())
+    skewed = mats[:2].copy()
+    skewed[:, 0, 1] += 1e-6  # scipy orthogonalises these first: so must we
+    assert np.array_equal(matrix_to_quat(skewed), Rotation.from_matrix(skewed).as_quat())
+    assert not np.array_equal(matrix_to_quat(skewed), Rotation.from_matrix(skewed, assume_valid=True).as_quat())
+    with pytest.raises(ValueError, match="determinant"):
+        matrix_to_quat(-mats[:2])
