@@ -123,3 +123,22 @@ def test_a_record_of_other_paths_or_no_record_is_refused_writing_nothing(publish
     with pytest.raises(UserError, match="no record.json there"):
         runner.run(dataclasses.replace(other, restore=tmp_path), _profile())
     assert not (tmp_path / "out").exists()
+
+
+def test_the_committed_record_is_the_default_profiles():
+    """docs/results/record (the committed study) holds cells of the default profile as planned
+    today: a profile edit that changes them must republish the answer, not orphan it."""
+    from pathlib import Path
+
+    from evaluate.study.cells import plan
+    from evaluate.study.profiles import DEFAULT
+
+    record = Path(__file__).resolve().parents[3] / "docs" / "results" / "record" / "record.json"
+    if not record.exists():
+        pytest.skip("no committed record yet")
+    manifest = json.loads(record.read_text())
+    planned = {c.name: c.digest for c in plan(DEFAULT, Path(manifest["out"]), Path(manifest["data"]))}
+    assert manifest["profile"] == "default" and manifest["cells"]
+    assert {n: e["digest"] for n, e in manifest["cells"].items()} == {n: planned.get(n) for n in manifest["cells"]}
+    for name in manifest["cells"]:
+        assert (record.parent / "cells" / (name.replace("/", "__") + ".json")).exists()
