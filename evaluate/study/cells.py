@@ -55,7 +55,12 @@ class Cell:
 
     @property
     def marker(self) -> str:
-        return self.name.replace("/", "__") + ".json"
+        return marker_file(self.name)
+
+
+def marker_file(name: str) -> str:
+    """The file name of a cell's done marker in ``<out>/cells`` (also a study record's)."""
+    return name.replace("/", "__") + ".json"
 
 
 def config_class(stage: str):

@@ -14,7 +14,7 @@ import json
 import shutil
 from pathlib import Path
 
-from evaluate.study.cells import STUDY_VERSION, Cell
+from evaluate.study.cells import STUDY_VERSION, Cell, marker_file
 from evaluate.study.profiles import Profile
 from tawm_data.errors import UserError
 
@@ -63,9 +63,10 @@ def write_record(out: Path, data: Path, profile: Profile, cells: list[Cell], sta
         (target / "cells" / c.marker).write_text(json.dumps(marker, indent=1) + "\n")
         kept = []
         for f in _outputs(c):
-            rel = _relative(f, out, data)
+            rel = _relative(f, out)
             if rel is None or not _kept(f):
-                left += [] if str(f) in left else [str(f)]
+                if str(f) not in left:
+                    left.append(str(f))
                 continue
             if f.exists():
                 (target / "files" / rel).parent.mkdir(parents=True, exist_ok=True)
@@ -76,7 +77,7 @@ def write_record(out: Path, data: Path, profile: Profile, cells: list[Cell], sta
     return target
 
 
-def _relative(path: Path, out: Path, data: Path) -> Path | None:
+def _relative(path: Path, out: Path) -> Path | None:
     try:
         return path.relative_to(out)
     except ValueError:
@@ -100,9 +101,8 @@ def read_record(record: Path, out: Path, data: Path, profile: Profile) -> dict[s
                         "in their arguments: pass those to continue it")
     markers = {}
     for name, entry in manifest["cells"].items():
-        marker = name.replace("/", "__") + ".json"
-        if not (out / "cells" / marker).exists():
-            markers[name] = {**json.loads((record / "cells" / marker).read_text()), "restored_from": str(record),
+        if not (out / "cells" / marker_file(name)).exists():
+            markers[name] = {**json.loads((record / "cells" / marker_file(name)).read_text()), "restored_from": str(record),
                              "left_out": entry["left_out"], "kept": entry["kept"]}
     return markers
 
@@ -114,7 +114,7 @@ def restore(record: Path, out: Path, markers: dict[str, dict]) -> None:
         for rel in marker["kept"]:
             (out / rel).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(record / "files" / rel, out / rel)
-        (out / "cells" / (name.replace("/", "__") + ".json")).write_text(json.dumps(marker, indent=1) + "\n")
+        (out / "cells" / marker_file(name)).write_text(json.dumps(marker, indent=1) + "\n")
 
 
 def light(marker: dict) -> bool:

@@ -7,13 +7,15 @@ from __future__ import annotations
 import dataclasses
 import json
 import shutil
+from pathlib import Path
 
 import pandas as pd
 import pytest
 
 from evaluate.study import runner
+from evaluate.study.cells import marker_file, plan
 from evaluate.study.config import StudyConfig
-from evaluate.study.profiles import SMOKE
+from evaluate.study.profiles import DEFAULT, SMOKE
 from tawm_data.errors import UserError
 
 NEEDED = "closed_loop/ours/tawm-euler/lever-pull-v3/seed0"
@@ -94,7 +96,7 @@ def test_a_cell_still_to_run_recomputes_exactly_the_left_out_inputs_it_needs(pub
     cfg, res, first = published
     _fresh_clone(cfg)
     runner.run(dataclasses.replace(cfg, publish=None, restore=res["record"]), _profile())
-    (cfg.out_path() / "cells" / (needed.replace("/", "__") + ".json")).unlink()
+    (cfg.out_path() / "cells" / marker_file(needed)).unlink()
     calls = _ran(monkeypatch)
     again = runner.run(dataclasses.replace(cfg, publish=None), _profile())
     run = "runs/tawm-euler-lever-pull-v3-seed0"
@@ -128,11 +130,6 @@ def test_a_record_of_other_paths_or_no_record_is_refused_writing_nothing(publish
 def test_the_committed_record_is_the_default_profiles():
     """docs/results/record (the committed study) holds cells of the default profile as planned
     today: a profile edit that changes them must republish the answer, not orphan it."""
-    from pathlib import Path
-
-    from evaluate.study.cells import plan
-    from evaluate.study.profiles import DEFAULT
-
     record = Path(__file__).resolve().parents[3] / "docs" / "results" / "record" / "record.json"
     if not record.exists():
         pytest.skip("no committed record yet")
@@ -141,4 +138,4 @@ def test_the_committed_record_is_the_default_profiles():
     assert manifest["profile"] == "default" and manifest["cells"]
     assert {n: e["digest"] for n, e in manifest["cells"].items()} == {n: planned.get(n) for n in manifest["cells"]}
     for name in manifest["cells"]:
-        assert (record.parent / "cells" / (name.replace("/", "__") + ".json")).exists()
+        assert (record.parent / "cells" / marker_file(name)).exists()
