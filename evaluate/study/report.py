@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import shutil
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -264,14 +265,25 @@ def write_report(out: Path, profile: Profile, cells: list[Cell], status: dict[st
     finished = [s for s in status.values() if s["status"] in ("done", "reused")]
     ran = sum(s.get("wall_s", 0) or 0 for s in finished)
     header = (f"Profile: {profile.description}. {len(profile.tasks)} task(s), seeds {list(profile.seeds)}. "
-              f"Commit {provenance.git_commit()}; written {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; "
-              f"this invocation {wall_s:.0f} s, all finished cells {ran:.0f} s of cell time{_span(finished)}. Machine: "
-              f"{platform.platform()}, {os.cpu_count()} CPU cores, {gpu}; {cfg.workers} worker(s) × {cfg.threads} thread(s).")
+              f"Commit {provenance.git_commit()}; written {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} "
+              f"by an invocation of {wall_s:.0f} s with {cfg.workers} worker(s) × {cfg.threads} thread(s). "
+              f"All finished cells: {ran:.0f} s of cell time{_span(finished)}{_arrangements(finished)}. Machine: "
+              f"{platform.platform()}, {os.cpu_count()} CPU cores, {gpu}.")
     report = out / "report.md"
     report.write_text(render(profile, t, missing_cells(cells, status, profile), header))
     write_provenance(out / "provenance.json", cfg, study_version=STUDY_VERSION, profile=profile,
                      cells={c.name: {"digest": c.digest, "status": status[c.name]["status"]} for c in cells})
     return {"report": report, "tables": out / "tables", "figures": out / "figures"}
+
+
+def _arrangements(finished: list[dict]) -> str:
+    """How the finished cells ran, from their markers (older markers do not say)."""
+    counts = Counter((s["workers"], s["threads"]) if "workers" in s else None for s in finished)
+    parts = [f"{n} with {w} worker(s) × {t} thread(s)" for (w, t), n in
+             sorted(((k, n) for k, n in counts.items() if k is not None), key=lambda kn: -kn[1])]
+    if counts.get(None):
+        parts.append(f"{counts[None]} not recording their workers")
+    return f"; cells run {', '.join(parts)}" if parts else ""
 
 
 def _span(finished: list[dict]) -> str:

@@ -72,9 +72,11 @@ def read_markers(cells_dir: Path, cells: list[Cell]) -> dict[str, dict]:
     return out
 
 
-def write_marker(cells_dir: Path, cell: Cell, result: dict) -> dict:
+def write_marker(cells_dir: Path, cell: Cell, result: dict, cfg: StudyConfig) -> dict:
+    # workers/threads: a cell's wall time means little without how many ran beside it and on how many threads
     record = {"name": cell.name, "stage": cell.stage, "argv": list(cell.argv), "digest": cell.digest,
               "status": "done" if result["ok"] else "failed", "wall_s": round(result["wall_s"], 3),
+              "workers": cfg.workers, "threads": cfg.threads,
               "error": result["error"], "log": result["log"], "finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     tmp = cells_dir / (cell.marker + ".tmp")
     tmp.write_text(json.dumps(record, indent=1))
@@ -127,7 +129,7 @@ def execute(cells: list[Cell], cfg: StudyConfig, cells_dir: Path, status: dict[s
             finished, _ = wait(list(pending), return_when=FIRST_COMPLETED)
             for fut in finished:
                 cell = pending.pop(fut)
-                status[cell.name] = write_marker(cells_dir, cell, fut.result())
+                status[cell.name] = write_marker(cells_dir, cell, fut.result(), cfg)
                 ran += 1
                 bar.update(1)
                 bar.set_postfix_str(f"{cell.name} {status[cell.name]['status']}")

@@ -98,6 +98,16 @@ def test_a_rerun_runs_nothing_that_finished(study, monkeypatch):
     assert {s["status"] for s in clean["status"].values()} == {"reused", "unavailable"}
 
 
+def test_a_rewritten_report_names_its_invocation_apart_from_how_the_cells_ran(study):
+    cfg, _ = study
+    again = runner.run(dataclasses.replace(cfg, workers=2, threads=3), _profile(bad=False))
+    assert again["executed"] == 0
+    header = (cfg.out_path() / "report.md").read_text()
+    finished = sum(s["status"] == "reused" for s in again["status"].values())
+    assert "by an invocation of" in header and "s with 2 worker(s) × 3 thread(s)." in header
+    assert f"cells run {finished} with 1 worker(s) × 1 thread(s)" in header
+
+
 def test_stop_after_starts_nothing_more_and_names_what_did_not_run(tmp_path):
     cfg = StudyConfig(profile="smoke", out=tmp_path / "out", data=tmp_path / "data", device="cpu", progress=False,
                       stop_after=0.0)
