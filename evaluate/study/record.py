@@ -11,6 +11,7 @@ same arguments) only when a cell still to run needs its outputs (:func:`revive`)
 from __future__ import annotations
 
 import json
+import math
 import shutil
 from pathlib import Path
 
@@ -137,6 +138,32 @@ def revive(cells: list[Cell], status: dict[str, dict]) -> list[str]:
     return [c.name for c in cells if status[c.name].get("revived")]
 
 
+def in_order_of_need(todo: list[Cell], status: dict[str, dict]) -> list[Cell]:
+    """``todo``, the cells still to run in plan order, except that a revived cell takes the place of the first
+    cell still to run that needs it (directly or through other revived cells), and a cell revived
+    for lying inside a rerun's folder the place of that rerun: a study stopped part-way then has
+    recomputed only the inputs of what it reached. Ties keep plan order, which is topological, so
+    every cell still follows its inputs."""
+    place = {c.name: (math.inf if status[c.name].get("revived") else float(i)) for i, c in enumerate(todo)}
+    needed_by: dict[str, list[str]] = {}
+    for c in todo:
+        for d in c.deps:
+            needed_by.setdefault(d, []).append(c.name)
+    revived = [c.name for c in todo if status[c.name].get("revived")]
+    for _ in range(len(revived) + 1):  # a DAG: places only fall, and settle within its depth
+        changed = False
+        for name in revived:
+            inside = status[name].get("inside")
+            wanted = [place[n] for n in needed_by.get(name, ()) if n in place and status[n].get("inside") != name]
+            new = min([*wanted, place[inside] if inside in place else math.inf])
+            changed |= new < place[name]
+            place[name] = min(place[name], new)
+        if not changed:
+            break
+    index = {c.name: i for i, c in enumerate(todo)}
+    return sorted(todo, key=lambda c: (place[c.name] if place[c.name] < math.inf else index[c.name], index[c.name]))
+
+
 def _inside(cells: list[Cell], status: dict[str, dict], rerun: Cell) -> list[Cell]:
     """Finished cells whose outputs lie in ``rerun``'s folder: they are run again after it."""
     if Path(rerun.out).suffix == ".zarr":
@@ -145,6 +172,6 @@ def _inside(cells: list[Cell], status: dict[str, dict], rerun: Cell) -> list[Cel
     found = []
     for c in cells:
         if c is not rerun and status[c.name]["status"] == "reused" and top in Path(c.out).parents:
-            status[c.name] = {"status": "todo", "revived": True}
+            status[c.name] = {"status": "todo", "revived": True, "inside": rerun.name}
             found.append(c)
     return found

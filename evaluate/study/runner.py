@@ -15,7 +15,7 @@ from tqdm import tqdm
 from evaluate.study.cells import STUDY_VERSION, Cell, parse, plan, run_cell
 from evaluate.study.config import StudyConfig
 from evaluate.study.profiles import Profile, get_profile
-from evaluate.study.record import read_record, restore, revive, write_record
+from evaluate.study.record import in_order_of_need, read_record, restore, revive, write_record
 from tawm_data.errors import UserError
 from tawm_data.executors import check_scheduler
 
@@ -96,7 +96,7 @@ def execute(cells: list[Cell], cfg: StudyConfig, cells_dir: Path, status: dict[s
     ``cfg.stop_after`` nothing more starts and what did not run is marked ``not run``."""
     from tawm_data.executors import executor
 
-    todo = [c for c in cells if status[c.name]["status"] not in TERMINAL]
+    todo = in_order_of_need([c for c in cells if status[c.name]["status"] not in TERMINAL], status)
     window = max(2 * cfg.workers, 1)
     ran, start, stopped = 0, time.perf_counter(), False
 

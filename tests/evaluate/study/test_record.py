@@ -139,3 +139,27 @@ def test_the_committed_record_is_the_default_profiles():
     assert {n: e["digest"] for n, e in manifest["cells"].items()} == {n: planned.get(n) for n in manifest["cells"]}
     for name in manifest["cells"]:
         assert (record.parent / "cells" / marker_file(name)).exists()
+
+
+def test_a_revived_cell_runs_where_the_first_cell_that_needs_it_would():
+    from evaluate.study.cells import Cell
+    from evaluate.study.record import in_order_of_need
+
+    # store, train and the selection inside the train's folder are revived (their files are not
+    # here); early cells need only the store, the last one needs the train.
+    cells = [Cell("collect/t", "collect", ("s",)),
+             Cell("train/v/t/seed0", "train", ("t",), deps=("collect/t",)),
+             Cell("select/v/t/seed0", "select", ("sel",), deps=("train/v/t/seed0", "collect/t")),
+             Cell("train/v/t/seed2", "train", ("t2",), deps=("collect/t",)),
+             Cell("prediction_error/v/t/seed2", "prediction_error", ("p2",), deps=("train/v/t/seed2",)),
+             Cell("closed_loop/mts3/t/seed0", "closed_loop", ("m",), deps=("train/v/t/seed0",))]
+    status = {c.name: {"status": "todo"} for c in cells}
+    status["collect/t"]["revived"] = status["train/v/t/seed0"]["revived"] = True
+    status["select/v/t/seed0"].update(revived=True, inside="train/v/t/seed0")
+    order = [c.name for c in in_order_of_need(cells, status)]
+    assert order == ["collect/t", "train/v/t/seed2", "prediction_error/v/t/seed2", "train/v/t/seed0",
+                     "select/v/t/seed0", "closed_loop/mts3/t/seed0"]
+    position = {name: i for i, name in enumerate(order)}
+    assert all(position[d] < position[c.name] for c in cells for d in c.deps)
+    status = {c.name: {"status": "todo"} for c in cells}  # nothing revived: plan order
+    assert in_order_of_need(cells, status) == cells
