@@ -138,6 +138,29 @@ def execute(cells: list[Cell], cfg: StudyConfig, cells_dir: Path, status: dict[s
     return ran
 
 
+def _kind(c: Cell) -> tuple:
+    f = c.facts
+    return c.stage, f.get("protocol", ""), f.get("role") == "reference", not f.get("final", True)
+
+
+def remaining(cells: list[Cell], status: dict[str, dict], workers: int) -> str:
+    """How much is left, priced at the median cell time of the finished cells of the same kind
+    (stage, protocol, reference or curve point): an estimate, said to be one."""
+    import statistics
+
+    walls: dict[tuple, list[float]] = {}
+    for c in cells:
+        if status[c.name]["status"] in ("done", "reused") and status[c.name].get("wall_s"):
+            walls.setdefault(_kind(c), []).append(status[c.name]["wall_s"])
+    todo = [c for c in cells if status[c.name]["status"] not in TERMINAL]
+    priced = [statistics.median(walls[_kind(c)]) for c in todo if _kind(c) in walls]
+    unpriced = len(todo) - len(priced)
+    hours = sum(priced) / 3600
+    return (f"{len(todo)} cell(s) to run: about {hours:.1f} h of cell time, {hours / workers:.1f} h wall with "
+            f"--workers {workers}, at the median time of the finished cells of each kind (stage, protocol, reference, "
+            f"curve point; every variant priced alike)" + (f"; {unpriced} of kinds not finished yet are not in it" if unpriced else ""))
+
+
 def initial_status(cells: list[Cell], markers: dict[str, dict]) -> dict[str, dict]:
     status = {}
     for c in cells:
@@ -165,6 +188,7 @@ def run(cfg: StudyConfig, profile: Profile | None = None) -> dict:
     if cfg.list:
         for c in cells:
             print(f"{status[c.name]['status']:<12} {c.name}  [{c.stage} {' '.join(c.argv)}]")
+        print(remaining(cells, status, cfg.workers))
         return {"status": status, "executed": 0}
     if not cfg.scheduler:
         from tawm_models.device import resolve_device

@@ -125,6 +125,22 @@ def test_list_shows_states_and_runs_nothing(study, capsys, monkeypatch):
     runner.run(dataclasses.replace(cfg, list=True), _profile(bad=False))
     out = capsys.readouterr().out
     assert "reused       collect/lever-pull-v3" in out and "unavailable  train/tawm-future" in out
+    assert "0 cell(s) to run: about 0.0 h of cell time" in out
+
+
+def test_what_is_left_is_priced_by_the_finished_cells_of_its_kind():
+    from evaluate.study.cells import Cell
+
+    def train(seed):
+        return Cell(f"train/v/t/seed{seed}", "train", (str(seed),), facts={"role": "time-aware"})
+
+    curve = Cell("closed_loop/ours/v/t/seed0/update2", "closed_loop", ("c",), facts={"protocol": "ours", "final": False})
+    cells = [train(0), train(1), train(2), train(3), curve]
+    status = {"train/v/t/seed0": {"status": "reused", "wall_s": 1800.0}, "train/v/t/seed1": {"status": "done", "wall_s": 5400.0},
+              "train/v/t/seed2": {"status": "todo"}, "train/v/t/seed3": {"status": "not run"}, curve.name: {"status": "todo"}}
+    text = runner.remaining(cells, status, workers=2)
+    assert text.startswith("3 cell(s) to run: about 2.0 h of cell time, 1.0 h wall with --workers 2")
+    assert text.endswith("; 1 of kinds not finished yet are not in it")
 
 
 @pytest.mark.slow
