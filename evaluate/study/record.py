@@ -139,11 +139,11 @@ def revive(cells: list[Cell], status: dict[str, dict]) -> list[str]:
 
 
 def in_order_of_need(todo: list[Cell], status: dict[str, dict]) -> list[Cell]:
-    """``todo``, the cells still to run in plan order, except that a revived cell takes the place of the first
-    cell still to run that needs it (directly or through other revived cells), and a cell revived
-    for lying inside a rerun's folder the place of that rerun: a study stopped part-way then has
-    recomputed only the inputs of what it reached. Ties keep plan order, which is topological, so
-    every cell still follows its inputs."""
+    """``todo`` (the cells still to run, in plan order) in the order to start them: a revived cell
+    takes the place of the first cell still to run that needs it (directly or through other revived
+    cells), a cell revived for lying inside a rerun's folder the place of that rerun. A study
+    stopped part-way has then recomputed only the inputs of what it reached. Ties keep plan order,
+    which is topological, so every cell still follows its inputs."""
     place = {c.name: (math.inf if status[c.name].get("revived") else float(i)) for i, c in enumerate(todo)}
     needed_by: dict[str, list[str]] = {}
     for c in todo:
