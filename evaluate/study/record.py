@@ -133,7 +133,7 @@ def revive(cells: list[Cell], status: dict[str, dict]) -> list[str]:
         c = todo.pop()
         for d in c.deps:
             if status[d]["status"] == "reused" and light(status[d]):
-                status[d] = {"status": "todo", "revived": True}
+                status[d] = {"status": "todo", "revived": True, "restored": status[d]}
                 todo += [by_name[d], *_inside(cells, status, by_name[d])]
     return [c.name for c in cells if status[c.name].get("revived")]
 
@@ -164,6 +164,16 @@ def in_order_of_need(todo: list[Cell], status: dict[str, dict]) -> list[Cell]:
     return sorted(todo, key=lambda c: (place[c.name] if place[c.name] < math.inf else index[c.name], index[c.name]))
 
 
+def not_reached(cell: Cell, status: dict[str, dict], why: str) -> dict:
+    """The status of a cell a stopped study did not start: a revived cell is still finished, as
+    restored (its record's files are untouched), unless the run whose folder holds it ran again."""
+    s = status[cell.name]
+    inside = s.get("inside")
+    if s.get("revived") and (inside is None or status[inside]["status"] not in ("done", "failed")):
+        return s["restored"]
+    return {"status": "not run", "error": why}
+
+
 def _inside(cells: list[Cell], status: dict[str, dict], rerun: Cell) -> list[Cell]:
     """Finished cells whose outputs lie in ``rerun``'s folder: they are run again after it."""
     if Path(rerun.out).suffix == ".zarr":
@@ -172,6 +182,6 @@ def _inside(cells: list[Cell], status: dict[str, dict], rerun: Cell) -> list[Cel
     found = []
     for c in cells:
         if c is not rerun and status[c.name]["status"] == "reused" and top in Path(c.out).parents:
-            status[c.name] = {"status": "todo", "revived": True, "inside": rerun.name}
+            status[c.name] = {"status": "todo", "revived": True, "inside": rerun.name, "restored": status[c.name]}
             found.append(c)
     return found

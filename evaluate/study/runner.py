@@ -15,7 +15,14 @@ from tqdm import tqdm
 from evaluate.study.cells import STUDY_VERSION, Cell, parse, plan, run_cell
 from evaluate.study.config import StudyConfig
 from evaluate.study.profiles import Profile, get_profile
-from evaluate.study.record import in_order_of_need, read_record, restore, revive, write_record
+from evaluate.study.record import (
+    in_order_of_need,
+    not_reached,
+    read_record,
+    restore,
+    revive,
+    write_record,
+)
 from tawm_data.errors import UserError
 from tawm_data.executors import check_scheduler
 
@@ -134,7 +141,7 @@ def execute(cells: list[Cell], cfg: StudyConfig, cells_dir: Path, status: dict[s
                 bar.update(1)
                 bar.set_postfix_str(f"{cell.name} {status[cell.name]['status']}")
     for c in todo:
-        status[c.name] = {"status": "not run", "error": f"--stop-after {cfg.stop_after:g}s reached; rerun to continue"}
+        status[c.name] = not_reached(c, status, f"--stop-after {cfg.stop_after:g}s reached; rerun to continue")
     return ran
 
 

@@ -163,3 +163,18 @@ def test_a_revived_cell_runs_where_the_first_cell_that_needs_it_would():
     assert all(position[d] < position[c.name] for c in cells for d in c.deps)
     status = {c.name: {"status": "todo"} for c in cells}  # nothing revived: plan order
     assert in_order_of_need(cells, status) == cells
+
+
+def test_a_study_stopped_before_a_revived_cell_keeps_that_cell_finished(published, tmp_path):
+    cfg, res, _ = published
+    _fresh_clone(cfg)
+    runner.run(dataclasses.replace(cfg, publish=None, restore=res["record"]), _profile())
+    (cfg.out_path() / "cells" / marker_file(NEEDED)).unlink()
+    again = runner.run(dataclasses.replace(cfg, publish=tmp_path / "docs", stop_after=0.0), _profile())
+    states = {n: s["status"] for n, s in again["status"].items()}
+    assert again["executed"] == 0 and states[NEEDED] == "not run"
+    # The train and the store it needs were revived for NEEDED, which did not start: still finished.
+    assert states["train/tawm-euler/lever-pull-v3/seed0"] == states["collect/lever-pull-v3"] == "reused"
+    assert set(states.values()) == {"reused", "not run"} and list(states.values()).count("not run") == 1
+    manifest = json.loads((tmp_path / "docs" / "results" / "record" / "record.json").read_text())
+    assert set(manifest["cells"]) == set(states) - {NEEDED}
