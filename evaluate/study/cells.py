@@ -58,6 +58,10 @@ class Cell:
         return marker_file(self.name)
 
 
+FINISHED = ("done", "reused")
+"""Statuses of a cell whose outputs are there: run by this invocation, or by an earlier one."""
+
+
 def marker_file(name: str) -> str:
     """The file name of a cell's done marker in ``<out>/cells`` (also a study record's)."""
     return name.replace("/", "__") + ".json"

@@ -15,7 +15,7 @@ import math
 import shutil
 from pathlib import Path
 
-from evaluate.study.cells import STUDY_VERSION, Cell, marker_file
+from evaluate.study.cells import FINISHED, STUDY_VERSION, Cell, marker_file
 from evaluate.study.profiles import Profile
 from tawm_data.errors import UserError
 
@@ -54,7 +54,7 @@ def write_record(out: Path, data: Path, profile: Profile, cells: list[Cell], sta
     manifest = {"study_version": STUDY_VERSION, "profile": profile.name, "out": str(out), "data": str(data),
                 "cells": {}}
     for c in cells:
-        if status[c.name]["status"] not in ("done", "reused"):
+        if status[c.name]["status"] not in FINISHED:
             continue
         marker = json.loads((out / "cells" / c.marker).read_text())
         # A restored cell's files are its record's: what that left out is still left out.

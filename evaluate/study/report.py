@@ -15,7 +15,7 @@ import pandas as pd
 
 from evaluate.common.outputs import write_provenance, write_table
 from evaluate.study import answers, figures, tables
-from evaluate.study.cells import STUDY_VERSION, Cell
+from evaluate.study.cells import FINISHED, STUDY_VERSION, Cell
 from evaluate.study.profiles import Profile
 
 QUESTIONS = {
@@ -212,7 +212,7 @@ def _selection_section(selection: pd.DataFrame) -> list[str]:
 
 def missing_cells(cells: list[Cell], status: dict[str, dict], profile: Profile) -> dict[str, list[str]]:
     def names(pred) -> list[str]:
-        return [c.name for c in cells if pred(c) and status[c.name]["status"] not in ("done", "reused")]
+        return [c.name for c in cells if pred(c) and status[c.name]["status"] not in FINISHED]
 
     core = {profile.primary, profile.reference_baseline} | {v.name for v in profile.variants if v.role == "baseline"}
     final = lambda c: c.facts.get("final", True)  # noqa: E731
@@ -262,7 +262,7 @@ def write_report(out: Path, profile: Profile, cells: list[Cell], status: dict[st
     import torch
 
     gpu = torch.cuda.get_device_name(0) if torch.cuda.is_available() else "no GPU"
-    finished = [s for s in status.values() if s["status"] in ("done", "reused")]
+    finished = [s for s in status.values() if s["status"] in FINISHED]
     ran = sum(s.get("wall_s", 0) or 0 for s in finished)
     header = (f"Profile: {profile.description}. {len(profile.tasks)} task(s), seeds {list(profile.seeds)}. "
               f"Commit {provenance.git_commit()}; written {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} "

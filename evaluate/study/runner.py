@@ -12,7 +12,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from evaluate.study.cells import STUDY_VERSION, Cell, parse, plan, run_cell
+from evaluate.study.cells import FINISHED, STUDY_VERSION, Cell, parse, plan, run_cell
 from evaluate.study.config import StudyConfig
 from evaluate.study.profiles import Profile, get_profile
 from evaluate.study.record import (
@@ -26,7 +26,7 @@ from evaluate.study.record import (
 from tawm_data.errors import UserError
 from tawm_data.executors import check_scheduler
 
-TERMINAL = ("done", "reused", "failed", "skipped", "unavailable")
+TERMINAL = (*FINISHED, "failed", "skipped", "unavailable")
 
 
 # -- checks (write nothing) ----------------------------------------------------------------------
@@ -103,7 +103,7 @@ def execute(cells: list[Cell], cfg: StudyConfig, cells_dir: Path, status: dict[s
     ``cfg.stop_after`` nothing more starts and what did not run is marked ``not run``."""
     from tawm_data.executors import executor
 
-    todo = in_order_of_need([c for c in cells if status[c.name]["status"] not in TERMINAL], status)
+    todo = in_order_of_need(still_to_run(cells, status), status)
     window = max(2 * cfg.workers, 1)
     ran, start, stopped = 0, time.perf_counter(), False
 
@@ -124,7 +124,7 @@ def execute(cells: list[Cell], cfg: StudyConfig, cells_dir: Path, status: dict[s
                     status[c.name] = {"status": "skipped", "error": "needs " + ", ".join(blocked)}
                     todo.remove(c)
                     bar.update(1)
-                elif len(pending) < window and all(status[d]["status"] in ("done", "reused") for d in c.deps):
+                elif len(pending) < window and all(status[d]["status"] in FINISHED for d in c.deps):
                     if past():  # the in-process executor runs a cell inside submit
                         break
                     todo.remove(c)
@@ -145,6 +145,10 @@ def execute(cells: list[Cell], cfg: StudyConfig, cells_dir: Path, status: dict[s
     return ran
 
 
+def still_to_run(cells: list[Cell], status: dict[str, dict]) -> list[Cell]:
+    return [c for c in cells if status[c.name]["status"] not in TERMINAL]
+
+
 def _kind(c: Cell) -> tuple:
     f = c.facts
     return c.stage, f.get("protocol", ""), f.get("role") == "reference", not f.get("final", True)
@@ -157,9 +161,9 @@ def remaining(cells: list[Cell], status: dict[str, dict], workers: int) -> str:
 
     walls: dict[tuple, list[float]] = {}
     for c in cells:
-        if status[c.name]["status"] in ("done", "reused") and status[c.name].get("wall_s"):
+        if status[c.name]["status"] in FINISHED and status[c.name].get("wall_s"):
             walls.setdefault(_kind(c), []).append(status[c.name]["wall_s"])
-    todo = [c for c in cells if status[c.name]["status"] not in TERMINAL]
+    todo = still_to_run(cells, status)
     priced = [statistics.median(walls[_kind(c)]) for c in todo if _kind(c) in walls]
     unpriced = len(todo) - len(priced)
     hours = sum(priced) / 3600

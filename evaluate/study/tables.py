@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from evaluate.study.cells import Cell
+from evaluate.study.cells import FINISHED, Cell
 
 KEY = ["variant", "role", "mode", "dt_ms"]
 AGG = [*KEY, "value", "ci_low", "ci_high", "n_seeds", "n_tasks"]
@@ -29,7 +29,7 @@ def cell_table(cells: list[Cell], status: dict[str, dict]) -> pd.DataFrame:
 
 
 def _finished(cells: list[Cell], status: dict[str, dict], stage: str) -> list[Cell]:
-    return [c for c in cells if c.stage == stage and status[c.name]["status"] in ("done", "reused")]
+    return [c for c in cells if c.stage == stage and status[c.name]["status"] in FINISHED]
 
 
 def _gather(cells: list[Cell], status: dict[str, dict], stage: str, file: str, reference_name: str,
