@@ -40,7 +40,9 @@ class StudyConfig:
     cells already handed to a worker finish (a process pool holds up to workers + 1), the rest are
     reported as not run. Rerunning continues. None: run every cell."""
     list: bool = False
-    """Print every cell and its state (done, to run, not available) and exit; runs nothing."""
+    """Print every cell and its state and exit, running nothing: the finished and unavailable cells,
+    then those to run (todo, or recompute: a restored input whose left-out files a later cell
+    needs) numbered in the order they would start, then what is left priced."""
     progress: bool = True
     """Show a progress bar over cells."""
 

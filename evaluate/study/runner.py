@@ -145,6 +145,21 @@ def execute(cells: list[Cell], cfg: StudyConfig, cells_dir: Path, status: dict[s
     return ran
 
 
+def listing(cells: list[Cell], status: dict[str, dict]) -> str:
+    """``--list``: the cells that will not run (finished, unavailable) in plan order, then those to
+    run numbered in the order they would start; a restored cell whose left-out outputs are
+    recomputed says ``recompute`` and runs where the first cell needing it would."""
+    todo = in_order_of_need(still_to_run(cells, status), status)
+    rest = [c for c in cells if status[c.name]["status"] in TERMINAL]
+
+    def line(c: Cell, state: str, start: str = "") -> str:
+        return f"{state:<12} {start:>5} {c.name}  [{c.stage} {' '.join(c.argv)}]"
+
+    lines = [line(c, status[c.name]["status"]) for c in rest]
+    lines += [line(c, "recompute" if status[c.name].get("revived") else "todo", f"#{i}") for i, c in enumerate(todo, 1)]
+    return "\n".join(lines)
+
+
 def still_to_run(cells: list[Cell], status: dict[str, dict]) -> list[Cell]:
     return [c for c in cells if status[c.name]["status"] not in TERMINAL]
 
@@ -197,8 +212,7 @@ def run(cfg: StudyConfig, profile: Profile | None = None) -> dict:
     status = initial_status(cells, {**restored, **read_markers(out / "cells", cells)})
     revive(cells, status)
     if cfg.list:
-        for c in cells:
-            print(f"{status[c.name]['status']:<12} {c.name}  [{c.stage} {' '.join(c.argv)}]")
+        print(listing(cells, status))
         print(remaining(cells, status, cfg.workers))
         return {"status": status, "executed": 0}
     if not cfg.scheduler:

@@ -165,6 +165,24 @@ def test_a_revived_cell_runs_where_the_first_cell_that_needs_it_would():
     assert in_order_of_need(cells, status) == cells
 
 
+def test_list_numbers_the_cells_to_run_in_the_order_they_start_and_names_recomputed_inputs():
+    from evaluate.study.cells import Cell
+
+    cells = [Cell("collect/t", "collect", ("s",)),
+             Cell("train/v/t/seed0", "train", ("t",), deps=("collect/t",)),
+             Cell("train/v/t/seed1", "train", ("t1",), deps=("collect/t",)),
+             Cell("prediction_error/v/t/seed1", "prediction_error", ("p1",), deps=("train/v/t/seed1",)),
+             Cell("closed_loop/mts3/t/seed0", "closed_loop", ("m",), deps=("train/v/t/seed0",)),
+             Cell("train/future/t/seed0", "train", ("f",), deps=("collect/t",))]
+    status = {"collect/t": {"status": "reused"}, "train/v/t/seed0": {"status": "todo", "revived": True},
+              "train/v/t/seed1": {"status": "todo"}, "prediction_error/v/t/seed1": {"status": "todo"},
+              "closed_loop/mts3/t/seed0": {"status": "todo"}, "train/future/t/seed0": {"status": "unavailable"}}
+    lines = [line.split("  [")[0].split() for line in runner.listing(cells, status).splitlines()]
+    assert lines == [["reused", "collect/t"], ["unavailable", "train/future/t/seed0"],
+                     ["todo", "#1", "train/v/t/seed1"], ["todo", "#2", "prediction_error/v/t/seed1"],
+                     ["recompute", "#3", "train/v/t/seed0"], ["todo", "#4", "closed_loop/mts3/t/seed0"]]
+
+
 def test_a_study_stopped_before_a_revived_cell_keeps_that_cell_finished(published, tmp_path):
     cfg, res, _ = published
     _fresh_clone(cfg)

@@ -124,7 +124,7 @@ def test_list_shows_states_and_runs_nothing(study, capsys, monkeypatch):
     monkeypatch.setattr(runner, "run_cell", lambda *a: pytest.fail("--list ran a cell"))
     runner.run(dataclasses.replace(cfg, list=True), _profile(bad=False))
     out = capsys.readouterr().out
-    assert "reused       collect/lever-pull-v3" in out and "unavailable  train/tawm-future" in out
+    assert "reused             collect/lever-pull-v3" in out and "unavailable        train/tawm-future" in out
     assert "0 cell(s) to run: about 0.0 h of cell time" in out
 
 
