@@ -12,7 +12,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from evaluate.study.cells import FINISHED, STUDY_VERSION, Cell, parse, plan, run_cell
+from evaluate.study.cells import FINISHED, STUDY_VERSION, Cell, marker_file, parse, plan, run_cell
 from evaluate.study.config import StudyConfig
 from evaluate.study.profiles import Profile, get_profile
 from evaluate.study.record import (
@@ -137,12 +137,22 @@ def execute(cells: list[Cell], cfg: StudyConfig, cells_dir: Path, status: dict[s
             for fut in finished:
                 cell = pending.pop(fut)
                 status[cell.name] = write_marker(cells_dir, cell, fut.result(), cfg)
+                forget_inside(cells_dir, cell, status)
                 ran += 1
                 bar.update(1)
                 bar.set_postfix_str(f"{cell.name} {status[cell.name]['status']}")
     for c in todo:
         status[c.name] = not_reached(c, status, f"--stop-after {cfg.stop_after:g}s reached; rerun to continue")
     return ran
+
+
+def forget_inside(cells_dir: Path, rerun: Cell, status: dict[str, dict]) -> None:
+    """A cell that ran again replaced its folder, and with it the outputs of the restored cells
+    inside it (a training run's selection): their markers go, so no later invocation takes them
+    for finished, even if this one stops before running them again."""
+    for name, s in status.items():
+        if s.get("inside") == rerun.name:
+            (cells_dir / marker_file(name)).unlink(missing_ok=True)
 
 
 def listing(cells: list[Cell], status: dict[str, dict]) -> str:

@@ -165,6 +165,39 @@ def test_a_revived_cell_runs_where_the_first_cell_that_needs_it_would():
     assert in_order_of_need(cells, status) == cells
 
 
+def test_a_rerun_that_replaced_its_folder_forgets_the_restored_cells_inside_it(tmp_path, monkeypatch):
+    """A revived training run replaces its folder, its restored selection inside included: the
+    selection's marker must go even when the study stops before running it again (it was kept,
+    and the next invocation took the selection for finished with its files gone)."""
+    from evaluate.study.cells import Cell
+
+    cells = [Cell("train/v/t/seed0", "train", ("t",), out=str(tmp_path / "runs" / "r")),
+             Cell("select/v/t/seed0", "select", ("s",), deps=("train/v/t/seed0",),
+                  out=str(tmp_path / "runs" / "r" / "selection"))]
+    cells_dir = tmp_path / "cells"
+    cells_dir.mkdir()
+    for c in cells:
+        (cells_dir / c.marker).write_text(json.dumps({"name": c.name, "status": "done", "digest": c.digest}))
+    restored = {"status": "reused", "left_out": [str(tmp_path / "gone.pt")]}
+    status = {"train/v/t/seed0": {"status": "todo", "revived": True, "restored": restored},
+              "select/v/t/seed0": {"status": "todo", "revived": True, "inside": "train/v/t/seed0",
+                                   "restored": restored}}
+    clock = [0.0]
+    monkeypatch.setattr(runner.time, "perf_counter", lambda: clock[0])
+
+    def fake_run(stage, args, threads):
+        clock[0] += 100.0  # the train takes the whole --stop-after
+        return {"ok": True, "wall_s": 100.0, "error": "", "log": ""}
+
+    monkeypatch.setattr(runner, "run_cell", fake_run)
+    cfg = StudyConfig(profile="smoke", out=tmp_path, device="cpu", progress=False, stop_after=50.0)
+    assert runner.execute(cells, cfg, cells_dir, status) == 1
+    assert status["train/v/t/seed0"]["status"] == "done" and status["select/v/t/seed0"]["status"] == "not run"
+    assert (cells_dir / cells[0].marker).exists() and not (cells_dir / cells[1].marker).exists()
+    markers = runner.read_markers(cells_dir, cells)
+    assert runner.initial_status(cells, markers)["select/v/t/seed0"]["status"] == "todo"
+
+
 def test_list_numbers_the_cells_to_run_in_the_order_they_start_and_names_recomputed_inputs():
     from evaluate.study.cells import Cell
 
