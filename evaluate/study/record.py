@@ -174,6 +174,15 @@ def not_reached(cell: Cell, status: dict[str, dict], why: str) -> dict:
     return {"status": "not run", "error": why}
 
 
+def forget_inside(cells_dir: Path, rerun: Cell, status: dict[str, dict]) -> None:
+    """A cell that ran again replaced its folder, and with it the outputs of the restored cells
+    inside it (a training run's selection): their markers go, so no later invocation takes them
+    for finished, even if this one stops before running them again."""
+    for name, s in status.items():
+        if s.get("inside") == rerun.name:
+            (cells_dir / marker_file(name)).unlink(missing_ok=True)
+
+
 def _inside(cells: list[Cell], status: dict[str, dict], rerun: Cell) -> list[Cell]:
     """Finished cells whose outputs lie in ``rerun``'s folder: they are run again after it."""
     if Path(rerun.out).suffix == ".zarr":

@@ -12,10 +12,11 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from evaluate.study.cells import FINISHED, STUDY_VERSION, Cell, marker_file, parse, plan, run_cell
+from evaluate.study.cells import FINISHED, STUDY_VERSION, Cell, parse, plan, run_cell
 from evaluate.study.config import StudyConfig
 from evaluate.study.profiles import Profile, get_profile
 from evaluate.study.record import (
+    forget_inside,
     in_order_of_need,
     not_reached,
     read_record,
@@ -144,15 +145,6 @@ def execute(cells: list[Cell], cfg: StudyConfig, cells_dir: Path, status: dict[s
     for c in todo:
         status[c.name] = not_reached(c, status, f"--stop-after {cfg.stop_after:g}s reached; rerun to continue")
     return ran
-
-
-def forget_inside(cells_dir: Path, rerun: Cell, status: dict[str, dict]) -> None:
-    """A cell that ran again replaced its folder, and with it the outputs of the restored cells
-    inside it (a training run's selection): their markers go, so no later invocation takes them
-    for finished, even if this one stops before running them again."""
-    for name, s in status.items():
-        if s.get("inside") == rerun.name:
-            (cells_dir / marker_file(name)).unlink(missing_ok=True)
 
 
 def listing(cells: list[Cell], status: dict[str, dict]) -> str:
