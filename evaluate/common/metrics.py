@@ -15,6 +15,9 @@ GROUPS = {
 }
 """Meta-World's frame: hand xyz, gripper opening, then (pos, quat) of up to two objects."""
 
+QUATERNIONS = ((7, 11), (14, 18))
+"""The frame's two object orientations (slices): q and -q are the same rotation."""
+
 
 def frame_scale(frames: np.ndarray) -> np.ndarray:
     """Per-dimension std on the training split; 0 marks a static (or zero-padded) dimension."""
@@ -27,6 +30,23 @@ def group_dims(scale: np.ndarray) -> dict[str, np.ndarray]:
     out = {g: np.array([d for d in dims if scale[d] > 0], dtype=int) for g, dims in GROUPS.items()}
     out = {g: d for g, d in out.items() if len(d)}
     out["overall"] = np.flatnonzero(scale > 0)
+    return out
+
+
+def nearer_sign(pred: np.ndarray, true: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """``true`` with each object quaternion negated where -q lies nearer ``pred`` in the error
+    :func:`squared_errors` reports (scaled, static dimensions weighing nothing).
+
+    Meta-World reports some objects' orientation by scipy's matrix-to-quaternion conversion, whose
+    sign jumps as the object turns (lever-pull's lever: 80 jumps in the default store's 100
+    episodes); an error that counts the sign charges a prediction of the right orientation about
+    2|q| for the jump alone, and a few such samples dominate an RMSE over hundreds."""
+    weight = np.where(scale > 0, 1.0 / np.where(scale > 0, scale, 1.0), 0.0)
+    out = np.array(true, dtype=np.float64)
+    for lo, hi in QUATERNIONS:
+        p, t, w = pred[..., lo:hi], out[..., lo:hi], weight[lo:hi]
+        flip = (((p + t) * w) ** 2).sum(-1) < (((p - t) * w) ** 2).sum(-1)
+        out[..., lo:hi] = np.where(flip[..., None], -t, t)
     return out
 
 

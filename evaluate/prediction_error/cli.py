@@ -24,7 +24,7 @@ import tyro
 from tqdm import tqdm
 
 from evaluate.common.grids import parse_grid
-from evaluate.common.metrics import frame_scale, rmse_with_ci, squared_errors
+from evaluate.common.metrics import frame_scale, nearer_sign, rmse_with_ci, squared_errors
 from evaluate.common.outputs import write_provenance, write_table
 from evaluate.prediction_error.references import REFERENCES, Predictor, sequence_rows
 from tawm_data.errors import UserError, cli_main
@@ -61,8 +61,10 @@ class PredictionErrorConfig:
     looking at the test episodes. The readout is fitted on the training split either way."""
     samples: int = 256
     """Sequences sampled per Δt (seeded)."""
-    split: tuple[float, float, float] = (0.8, 0.1, 0.1)
-    """Train/val/test fractions by episode, used when a checkpoint does not carry its split."""
+    split: tuple[float, float, float] = (0.75, 0.05, 0.2)
+    """Train/val/test fractions by episode (stratified by behaviour kind), used when no checkpoint
+    carries its split: the trainer's default (tawm_models.train), so references scored alone see
+    the test episodes, and the training-split scale, of a model trained with the defaults."""
     split_seed: int = 0
     """Seed of that split."""
     references: list[str] = field(default_factory=lambda: list(REFERENCES))
@@ -82,6 +84,11 @@ class PredictionErrorConfig:
     adjust: Literal["round", "ceil"] = "round"
     """A fixed-Δt model's adjusted mode applies it round(Δt/Δt_train) times per step (default: the
     nearest reachable horizon) or ceil(Δt/Δt_train) times (the authors' planner)."""
+    quaternion_error: Literal["up-to-sign", "signed"] = "up-to-sign"
+    """How the objects' orientations (the frame's two quaternions) are scored: up to sign (the
+    default: q and -q are one rotation, and Meta-World's frame flips the sign of some objects' as
+    they turn, lever-pull's lever 80 times in 100 episodes, which a signed error charges as a jump
+    of about 2|q|), or signed, Meta-World's numbers as they stand."""
     seed: int = 0
     """Seed of the sequence sampling and the bootstrap."""
     allow_other_store: bool = False
@@ -116,7 +123,8 @@ def _row(base: dict, horizon: int, metric: str, group: str, se: np.ndarray, epis
 
 
 def score(pred: Predictor, ds: Dataset, start: np.ndarray, k: int, horizon: int, scale: np.ndarray,
-          seed: int, mode: str = "", note: str = "", horizons: set[int] | None = None) -> list[dict]:
+          seed: int, mode: str = "", note: str = "", horizons: set[int] | None = None,
+          quaternion_error: str = "up-to-sign") -> list[dict]:
     """Tidy rows for one predictor at one Δt, at ``horizons`` (default: every step 0..horizon)."""
     roll = pred.rollout(ds, start, k, horizon)
     rows_idx = sequence_rows(start, k, horizon)
@@ -132,6 +140,8 @@ def score(pred: Predictor, ds: Dataset, start: np.ndarray, k: int, horizon: int,
             frames["readout_rmse"] = (roll.readout_truth[m], truth[m])
             frames["frame_rmse_dynamics"] = (roll.frames[m], roll.readout_truth[m])
         for metric, (p, t) in frames.items():
+            if quaternion_error == "up-to-sign":
+                t = nearer_sign(p, t, scale)
             for group, se in squared_errors(p, t, scale).items():
                 out.append(_row(base, m, metric, group, se, episode, seed))
         if m == 0:
@@ -242,12 +252,14 @@ def evaluate(cfg: PredictionErrorConfig) -> pd.DataFrame:
             raise UserError(f"no test sequence of {horizon} steps at Δt = {format_ms(dt)} has the context "
                             f"{', '.join(m.name for m in need)} needs before it: drop {format_ms(dt)} from --dt-grid")
         for pred in refs:
-            rows += score(pred, ds, start, k, horizon, scale, cfg.seed, horizons=keep)
+            rows += score(pred, ds, start, k, horizon, scale, cfg.seed, horizons=keep,
+                          quaternion_error=cfg.quaternion_error)
         for model in models:
             for mode, note in model.modes(k):
                 model.mode = mode
                 rows += score(model, ds, start, k, horizon, scale, cfg.seed, mode,
-                              "; ".join(n for n in (note, model.store_note) if n), horizons=keep)
+                              "; ".join(n for n in (note, model.store_note) if n), horizons=keep,
+                              quaternion_error=cfg.quaternion_error)
     df = pd.DataFrame(rows, columns=COLUMNS)
     df = pd.concat([df, skill_rows(df)], ignore_index=True)
     df.attrs["other_store"] = {m.name: m.store_note for m in models if m.store_note}

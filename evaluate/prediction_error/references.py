@@ -12,6 +12,7 @@ from typing import Protocol
 
 import numpy as np
 
+from evaluate.common.metrics import nearer_sign
 from tawm_data.resample import FRAME_DIM, Dataset
 
 
@@ -54,7 +55,9 @@ class Hold:
 
 
 class ConstantVelocity:
-    """Extrapolate the change since the previous frame (Δt earlier) at constant rate."""
+    """Extrapolate the change since the previous frame (Δt earlier) at constant rate; an object's
+    turn is taken between its two quaternions in one hemisphere, so a sign jump of Meta-World's
+    quaternion between the frames (q and -q: one rotation) is not extrapolated as motion."""
 
     name, kind = "constant-velocity", "reference"
 
@@ -63,7 +66,8 @@ class ConstantVelocity:
 
     def rollout(self, ds: Dataset, start: np.ndarray, k: int, horizon: int) -> Rollout:
         obs = ds.obs_at(start, np.full_like(start, k)).astype(np.float64)
-        now, prev = obs[:, :FRAME_DIM], obs[:, FRAME_DIM : 2 * FRAME_DIM]
+        now = obs[:, :FRAME_DIM]
+        prev = nearer_sign(now, obs[:, FRAME_DIM : 2 * FRAME_DIM], np.ones(FRAME_DIM))
         steps = np.arange(horizon + 1)[:, None, None]
         return Rollout(now[None] + steps * (now - prev)[None])
 

@@ -20,6 +20,7 @@ from pathlib import Path
 
 from evaluate.study.profiles import Profile, Variant
 from tawm_models.checkpoint import checkpoint_name
+from tawm_models.config import TrainConfig
 
 STUDY_VERSION = 5
 """Bumped when a cell's meaning or the output layout changes: older results folders are refused
@@ -182,8 +183,11 @@ def plan(profile: Profile, out: Path, data: Path) -> list[Cell]:
 def _baselines(profile: Profile, out: Path, task: str, collect: Cell) -> list[Cell]:
     """References (prediction) and expert/random (control): no training needed."""
     pe_out = out / "prediction_error" / task / "references"
+    # The trainer's split, which every model cell scores (a checkpoint carries it): the same test
+    # episodes and training-split scale for references and models.
+    split = ("--split", *(str(f) for f in TrainConfig.split_fractions), "--split-seed", str(TrainConfig.split_seed))
     cells = [Cell(f"prediction_error/references/{task}", "prediction_error",
-                  ("--store", collect.out, *profile.pe_args, "--out", str(pe_out)), deps=(collect.name,),
+                  ("--store", collect.out, *profile.pe_args, *split, "--out", str(pe_out)), deps=(collect.name,),
                   out=str(pe_out), facts={"task": task, "variant": "references", "role": "reference"})]
     for protocol, args in profile.closed_loop_args.items():
         cl_out = out / "closed_loop" / protocol / task / "references"

@@ -130,9 +130,11 @@ def _variants(mts3: tuple[str, ...], mts3_grid: tuple[str, ...], long_grid: tupl
     )
 
 
-_ANCHOR = ("--readout-anchor", "start")
-"""Latent models' frames read relative to the observed start frame (evaluate.prediction_error's
-default since issue 13), named so that prediction cells scored the older way are never reused."""
+_SCORING = ("--readout-anchor", "start", "--quaternion-error", "up-to-sign")
+"""evaluate.prediction_error's defaults named, so that prediction cells scored an older way are never
+reused: latent models' frames read relative to the observed start frame (since issue 13), object
+orientations scored up to the quaternion's sign (since study version 5's record of 357 cells,
+whose lever-pull errors counted the sign jumps of Meta-World's lever quaternion)."""
 
 _TINY_ARCH = ("--arch.enc-dim", "32", "--arch.mlp-dim", "32", "--arch.latent-dim", "16", "--arch.num-q", "2")
 _TINY_MPPI = ("--mppi.iterations", "1", "--mppi.num-samples", "16", "--mppi.num-elites", "4",
@@ -151,12 +153,12 @@ SMOKE = Profile(
     variants=_variants(("--mts3.window", "3", "--mts3.sequence-windows", "2", "--mts3.latent-obs-dim", "8",
                         "--batch-size", "4"), ("2.5ms", "5ms"), ("5ms", "25ms", "50ms"), ("5ms", "25ms", "50ms")),
     long_hold_args=(*LONG_HOLDS, "--episodes", "4"),
-    pe_args=("--dt-grid", "5ms", "25ms", "50ms", "--samples", "8", "--horizon", "2", *_ANCHOR),
+    pe_args=("--dt-grid", "5ms", "25ms", "50ms", "--samples", "8", "--horizon", "2", *_SCORING),
     closed_loop_args={
         "ours": ("--dt-grid", "5ms", "25ms", "50ms", "--episodes", "2", "--episode-length", "0.1s", *_TINY_MPPI),
         "tawm-paper": ("--dt-grid", "1ms", "2.5ms", "5ms", "--episodes", "2", "--paper-steps", "2", *_TINY_MPPI),
     },
-    curve_pe_args=("--dt-grid", "25ms", "--samples", "8", "--horizon", "1", *_ANCHOR),
+    curve_pe_args=("--dt-grid", "25ms", "--samples", "8", "--horizon", "1", *_SCORING),
     curve_closed_loop_args=("--dt-grid", "25ms", "--episodes", "2", "--episode-length", "0.1s", *_TINY_MPPI),
     select_args=("--episodes", "1", "--dt-grid", "25ms", "--episode-length", "0.1s"),
 )
@@ -191,13 +193,13 @@ DEFAULT = Profile(
     variants=_variants(("--mts3.window", "11", "--mts3.sequence-windows", "8", "--batch-size", "64"),
                        ("2.5ms", "5ms", "10ms", "25ms", "50ms"), _LONG_GRID, ()),
     long_hold_args=(*LONG_HOLDS, "--episodes", "40"),
-    pe_args=("--dt-grid", *_GRID, "--samples", "256", *_ANCHOR),
+    pe_args=("--dt-grid", *_GRID, "--samples", "256", *_SCORING),
     closed_loop_args={
         "ours": ("--dt-grid", "5ms", "25ms", "50ms", "--episodes", "20", "--seeds", "2", "--episode-length", "2.5s",
                  *_CPU_MPPI),
         "tawm-paper": ("--dt-grid", "paper", "--episodes", "10", "--seeds", "2", *_CPU_MPPI),
     },
-    curve_pe_args=("--dt-grid", "5ms", "25ms", "50ms", "--samples", "256", *_ANCHOR),
+    curve_pe_args=("--dt-grid", "5ms", "25ms", "50ms", "--samples", "256", *_SCORING),
     curve_closed_loop_args=("--dt-grid", "25ms", "--episodes", "10", "--seeds", "2", "--episode-length", "2.5s",
                             *_CPU_MPPI),
     paper_protocol_variants=("tawm-euler", "tawm-rk4-paper", "tawm-authors", "fixed-25ms"),
@@ -214,12 +216,12 @@ PAPER = Profile(
     variants=_variants(("--mts3.window", "11", "--mts3.sequence-windows", "8", "--batch-size", "64"),
                        ("2.5ms", "5ms", "10ms", "25ms", "50ms"), _LONG_GRID, _LONG_GRID),
     long_hold_args=(*LONG_HOLDS, "--episodes", "200"),
-    pe_args=("--dt-grid", *_GRID, "--samples", "1024", *_ANCHOR),
+    pe_args=("--dt-grid", *_GRID, "--samples", "1024", *_SCORING),
     closed_loop_args={
         "ours": ("--dt-grid", *_GRID, "--episodes", "10", "--seeds", "2", "--episode-length", "2.5s", *_OFFLINE_MPPI),
         "tawm-paper": ("--dt-grid", "paper", "--episodes", "10", "--seeds", "2", *_OFFLINE_MPPI),
     },
-    curve_pe_args=("--dt-grid", "5ms", "25ms", "50ms", "--samples", "512", *_ANCHOR),
+    curve_pe_args=("--dt-grid", "5ms", "25ms", "50ms", "--samples", "512", *_SCORING),
     curve_closed_loop_args=("--dt-grid", "25ms", "--episodes", "10", "--seeds", "2", "--episode-length", "2.5s",
                             *_OFFLINE_MPPI),
     select_args=_SELECT,

@@ -97,6 +97,9 @@ def render(profile: Profile, t: dict[str, pd.DataFrame], missing: dict[str, list
              "### Success at any step, protocol ours (95 % CI over seeds and episodes)", "", _md(ours, [*cols, "n"]), "",
              "### One-step held-out prediction error (95 % CI over seeds; one seed: over test episodes)", "",
              _md(err, cols), "",
+             "RMSE over the frame's moving dimensions, each in units of its training-split std, on the "
+             "trainer's test episodes (the references on the same ones); an object's orientation is scored "
+             "up to its quaternion's sign (q and -q are one rotation; lever-pull's frame flips its lever's).", "",
              *([f"### Held-out frame error {tables.AHEAD_S:g} s ahead (the horizon closest to it at each Δt, `horizon_ms`; "
                 "95 % CI as above)", "", _md(ahead, [*cols[:3], "horizon_ms", *cols[3:]]), "",
                 "One step ahead, the references (hold, constant velocity) are near-exact at short Δt and every "

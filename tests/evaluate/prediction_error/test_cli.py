@@ -6,6 +6,8 @@ import sys
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from evaluate.common.grids import parse_grid
 from evaluate.common.metrics import frame_scale, rmse_with_ci, squared_errors
@@ -71,6 +73,26 @@ def test_constant_velocity_is_exact_on_a_linear_trajectory(ds):
     ramp = Ramp()
     roll = ConstantVelocity().rollout(ramp, np.array([10]), 3, 5)
     assert np.allclose(roll.frames[:, 0, 0], [10, 13, 16, 19, 22, 25])
+
+
+def test_constant_velocity_does_not_extrapolate_a_quaternion_sign_jump():
+    class Turning:  # object 1 turns slowly about z; Meta-World's sign jumps at row 20
+        angle = 0.01 * np.arange(40)
+        frame = np.zeros((40, 18), np.float32)
+        frame[:, 9], frame[:, 10] = np.sin(angle / 2), np.cos(angle / 2)
+        frame[20:, 7:11] *= -1
+        goal = np.zeros((1, 3), np.float32)
+        starts = np.array([0])
+        episode_of_row = np.zeros(40, dtype=np.int32)
+
+        def obs_at(self, rows, k):
+            return Dataset.obs_at(self, rows, k)
+
+    turning = Turning()
+    roll = ConstantVelocity().rollout(turning, np.array([20]), 1, 2)  # the previous frame lies across the jump
+    step = turning.frame[20, 7:11].astype(np.float64) - (-turning.frame[19, 7:11])
+    assert np.allclose(roll.frames[1, 0, 7:11], turning.frame[20, 7:11] + step)
+    assert np.abs(roll.frames[2, 0, 7:11] - turning.frame[22, 7:11]).max() < 1e-4
 
 
 def test_linear_reference_beats_hold_at_one_step(ds):
@@ -204,7 +226,7 @@ def test_summary_marks_a_predictor_worse_than_hold_and_scores_skill(ds):
 def test_scored_split_val_predicts_the_validation_episodes_only(ds):
     from evaluate.prediction_error.cli import _episodes
 
-    split = ds.split()
+    split = ds.split(PredictionErrorConfig.split)
     for scored, want in (("test", split.test), ("val", split.val)):
         cfg = PredictionErrorConfig(scored_split=scored)
         train, episodes = _episodes(ds, cfg, [])
@@ -233,3 +255,57 @@ def test_a_dimension_that_only_jitters_is_left_out_of_the_errors():
     assert squared_errors(pred, frames, scale)["overall"].max() == 0.0
     pred[:, 0] += scale[0]
     assert np.allclose(squared_errors(pred, frames, scale)["overall"], 1.0)
+
+
+class SignFlipped(Truth):
+    """The recorded frames with both object quaternions negated: the same orientations."""
+
+    name = "sign-flipped"
+
+    def rollout(self, ds, start, k, horizon):
+        frames = ds.frame[sequence_rows(start, k, horizon)].astype(np.float64)
+        frames[..., 7:11] *= -1
+        frames[..., 14:18] *= -1
+        return Rollout(frames)
+
+
+def test_an_orientation_is_scored_up_to_its_quaternion_sign(ds):
+    k, horizon = 10, 2
+    start, scale = _starts(ds, k, horizon), frame_scale(ds.frame)
+    assert scale[7:11].max() > 0  # the store's object turns, so its quaternion is scored
+    up_to_sign = pd.DataFrame(score(SignFlipped(), ds, start, k, horizon, scale, seed=0))
+    signed = pd.DataFrame(score(SignFlipped(), ds, start, k, horizon, scale, seed=0, quaternion_error="signed"))
+    assert (up_to_sign.value == 0).all()
+    quat = signed[signed.group == "object_quat"]
+    assert (quat.value > 1).all()  # 2|q| in units of a std
+    assert (signed[signed.group == "hand"].value == 0).all()
+
+
+@given(st.integers(0, 2**32 - 1))
+@settings(max_examples=50, deadline=None)
+def test_the_sign_chosen_is_the_nearer_and_the_truths_own_sign_does_not_matter(seed):
+    from evaluate.common.metrics import nearer_sign
+
+    rng = np.random.default_rng(seed)
+    pred, true = rng.normal(size=(2, 64, 18))
+    scale = rng.uniform(0.1, 2.0, 18)
+    scale[rng.integers(0, 18, 3)] = 0.0  # static dimensions weigh nothing
+    flipped = true.copy()
+    flipped[:, 7:11] *= -1
+    flipped[:, 14:18] *= -1
+    a, b = squared_errors(pred, nearer_sign(pred, true, scale), scale), squared_errors(pred, nearer_sign(pred, flipped, scale), scale)
+    signed = squared_errors(pred, true, scale)
+    for g in a:
+        assert np.allclose(a[g], b[g]) and (a[g] <= signed[g] + 1e-12).all()
+    assert np.array_equal(nearer_sign(pred, true, scale)[:, :7], true[:, :7])  # only the quaternions change
+
+
+def test_references_scored_alone_see_the_test_episodes_of_a_default_trained_model(ds):
+    from evaluate.prediction_error.cli import _episodes
+    from tawm_models.config import TrainConfig
+
+    cfg = TrainConfig()
+    trained = ds.split(cfg.split_fractions, cfg.split_seed)  # what tawm_models.train splits by
+    train, test = _episodes(ds, PredictionErrorConfig(), [])
+    assert test.tolist() == trained.test.tolist()
+    assert train.tolist() == trained.train.tolist()
