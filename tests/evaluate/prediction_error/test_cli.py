@@ -60,35 +60,31 @@ def test_truth_scores_zero_and_hold_does_not(ds):
     assert moved.sort_values("horizon").value.is_monotonic_increasing
 
 
+class OneEpisode:
+    """A store-like single episode of the given frames (what the references read)."""
+
+    def __init__(self, frame: np.ndarray) -> None:
+        self.frame = frame.astype(np.float32)
+        self.goal = np.zeros((1, 3), np.float32)
+        self.starts = np.array([0])
+        self.episode_of_row = np.zeros(len(frame), dtype=np.int32)
+
+    def obs_at(self, rows, k):
+        return Dataset.obs_at(self, rows, k)
+
+
 def test_constant_velocity_is_exact_on_a_linear_trajectory(ds):
-    class Ramp:
-        frame = np.arange(40, dtype=np.float32)[:, None] * np.ones((1, 18), np.float32)
-        goal = np.zeros((1, 3), np.float32)
-        starts = np.array([0])
-        episode_of_row = np.zeros(40, dtype=np.int32)
-
-        def obs_at(self, rows, k):
-            return Dataset.obs_at(self, rows, k)
-
-    ramp = Ramp()
+    ramp = OneEpisode(np.arange(40)[:, None] * np.ones((1, 18)))
     roll = ConstantVelocity().rollout(ramp, np.array([10]), 3, 5)
     assert np.allclose(roll.frames[:, 0, 0], [10, 13, 16, 19, 22, 25])
 
 
 def test_constant_velocity_does_not_extrapolate_a_quaternion_sign_jump():
-    class Turning:  # object 1 turns slowly about z; Meta-World's sign jumps at row 20
-        angle = 0.01 * np.arange(40)
-        frame = np.zeros((40, 18), np.float32)
-        frame[:, 9], frame[:, 10] = np.sin(angle / 2), np.cos(angle / 2)
-        frame[20:, 7:11] *= -1
-        goal = np.zeros((1, 3), np.float32)
-        starts = np.array([0])
-        episode_of_row = np.zeros(40, dtype=np.int32)
-
-        def obs_at(self, rows, k):
-            return Dataset.obs_at(self, rows, k)
-
-    turning = Turning()
+    angle = 0.01 * np.arange(40)  # object 1 turns slowly about z; Meta-World's sign jumps at row 20
+    frame = np.zeros((40, 18))
+    frame[:, 9], frame[:, 10] = np.sin(angle / 2), np.cos(angle / 2)
+    frame[20:, 7:11] *= -1
+    turning = OneEpisode(frame)
     roll = ConstantVelocity().rollout(turning, np.array([20]), 1, 2)  # the previous frame lies across the jump
     step = turning.frame[20, 7:11].astype(np.float64) - (-turning.frame[19, 7:11])
     assert np.allclose(roll.frames[1, 0, 7:11], turning.frame[20, 7:11] + step)
