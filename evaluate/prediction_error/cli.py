@@ -31,6 +31,7 @@ from tawm_data.errors import UserError, cli_main
 from tawm_data.paths import check_writable
 from tawm_data.resample import Dataset
 from tawm_data.units import format_ms, parse_time
+from tawm_models.config import TrainConfig
 
 COLUMNS = ["model", "kind", "mode", "task", "dt_ms", "horizon", "horizon_ms", "metric", "group", "value", "ci_low",
            "ci_high", "n", "episodes", "note"]
@@ -61,12 +62,12 @@ class PredictionErrorConfig:
     looking at the test episodes. The readout is fitted on the training split either way."""
     samples: int = 256
     """Sequences sampled per Δt (seeded)."""
-    split: tuple[float, float, float] = (0.75, 0.05, 0.2)
+    split: tuple[float, float, float] = TrainConfig.split_fractions
     """Train/val/test fractions by episode (stratified by behaviour kind), used when no checkpoint
-    carries its split: the trainer's default (tawm_models.train), so references scored alone see
-    the test episodes, and the training-split scale, of a model trained with the defaults."""
-    split_seed: int = 0
-    """Seed of that split."""
+    carries its split: the trainer's default, so references scored alone see the test episodes,
+    and the training-split scale, of a model trained with the defaults."""
+    split_seed: int = TrainConfig.split_seed
+    """Seed of that split (the trainer's default)."""
     references: list[str] = field(default_factory=lambda: list(REFERENCES))
     """Reference predictors: hold, constant-velocity, linear."""
     out: Path = Path("results/prediction_error")
