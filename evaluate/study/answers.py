@@ -65,6 +65,18 @@ def _all_zero(*series: dict) -> bool:
     return bool(values) and all(v == 0 for v in values)
 
 
+def _verdicts(p: dict, b: dict, dts: list[float], higher_is_better: bool) -> dict[str, list[float]]:
+    """The Δt at which p is better, worse, indistinguishable or untested against b."""
+    verdict = {d: compare(p[d], b[d], higher_is_better) for d in dts}
+    return {k: [d for d in dts if verdict[d] == k] for k in ("better", "worse", "indistinguishable", "untested")}
+
+
+def _said(sel: dict[str, list[float]]) -> str:
+    untested = f", with no interval to tell at {_ms(sel['untested'])}" if sel["untested"] else ""
+    return (f"better at {_ms(sel['better'])}, worse at {_ms(sel['worse'])} and "
+            f"indistinguishable at {_ms(sel['indistinguishable'])}{untested}")
+
+
 def q1(table: pd.DataFrame, primary: str, baseline: str, dt_ref: float, higher_is_better: bool, what: str) -> str | None:
     """Comparable at the baseline's rate, and no degradation at the slower rates?"""
     p, b = _series(table, primary), _series(table, baseline)
@@ -81,9 +93,16 @@ def q1(table: pd.DataFrame, primary: str, baseline: str, dt_ref: float, higher_i
     slower = [d for d in p if d > ref]
     worse = [d for d in slower if d in b and compare(p[d], b[d], higher_is_better) == "worse"]
     if higher_is_better:
+        # Success should not fall with Δt (the task is the same), so degrading is measured against the
+        # model's own 25 ms figure; errors grow with Δt by nature, so there only the baseline is a yardstick.
+        # The baseline's verdicts at the slower rates are said either way: a model can degrade and still win.
         degraded = [d for d in slower if _has_ci(p[d]) and _has_ci(p[ref]) and p[d]["ci_high"] < p[ref]["ci_low"]]
         tail = (f"at the slower rates ({_ms(slower)}) it never falls below its {dt_ref:g} ms interval" if not degraded
-                else f"it falls below its {dt_ref:g} ms interval at {_ms(degraded)}")
+                else f"it falls below its {dt_ref:g} ms interval at {_ms(degraded)} ("
+                     + ", ".join(f"{fmt(p[d])} at {d:g} ms" for d in sorted(degraded)) + ")")
+        verdict = _verdicts(p, b, [d for d in slower if d in b], higher_is_better)
+        if any(verdict.values()):
+            tail += f"; against {baseline} there it is " + _said(verdict)
     else:
         degraded = worse
         tail = (f"at the slower rates ({_ms(slower)}) it is never worse than {baseline}" if not worse
@@ -104,12 +123,8 @@ def q2(against: dict[str, pd.DataFrame], primary: str, higher_is_better: bool, w
         common = sorted(set(p) & set(b))
         if not common:
             continue
-        verdict = {d: compare(p[d], b[d], higher_is_better) for d in common}
-        sel = {k: [d for d in common if verdict[d] == k] for k in ("better", "worse", "indistinguishable", "untested")}
         note = " (all 0: uninformative)" if higher_is_better and _all_zero({d: p[d] for d in common}, {d: b[d] for d in common}) else ""
-        untested = f", with no interval to tell at {_ms(sel['untested'])}" if sel["untested"] else ""
-        parts.append(f"against {base}{_over(p[common[0]])} it is better at {_ms(sel['better'])}, worse at {_ms(sel['worse'])} and "
-                     f"indistinguishable at {_ms(sel['indistinguishable'])}{untested}{note}")
+        parts.append(f"against {base}{_over(p[common[0]])} it is {_said(_verdicts(p, b, common, higher_is_better))}{note}")
     if not seen or not parts:
         return None
     return f"By {what}, {primary}: " + "; ".join(parts) + "."

@@ -95,7 +95,7 @@ def render(profile: Profile, t: dict[str, pd.DataFrame], missing: dict[str, list
              *(["- " + _missing(answers.q2(a_vs, p, False, ahead_what), missing["prediction"])] if ahead is not None else []),
              "",
              "### Success at any step, protocol ours (95 % CI over seeds and episodes)", "", _md(ours, [*cols, "n"]), "",
-             "### One-step held-out prediction error (95 % CI over seeds; one seed: over test episodes)", "",
+             "### One-step held-out prediction error (95 % CI over seeds; one seed of one task: over its test episodes; one seed over several tasks: none)", "",
              _md(err, cols), "",
              "RMSE over the frame's moving dimensions, each in units of its training-split std, on the "
              "trainer's test episodes (the references on the same ones); an object's orientation is scored "

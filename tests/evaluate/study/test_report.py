@@ -46,6 +46,7 @@ def test_the_answers_follow_the_tables():
     q1 = [ln for ln in md.splitlines() if ln.startswith("- Yes") or ln.startswith("- No")]
     assert q1[0].startswith("- Yes (success at any step): at the baseline's 25 ms, tawm-euler has 0.8 [0.78, 0.82]")
     assert "indistinguishable from it" in q1[0] and "never falls below its 25 ms interval" in q1[0]
+    assert q1[0].endswith("; against fixed-25ms there it is better at 50 ms, worse at none and indistinguishable at none.")
     assert q1[1].startswith("- No (one-step prediction error)") and "worse than fixed-25ms at 50 ms" in q1[1]
     q2 = _lines(md, "- By success at any step")[0]
     assert "against fixed-25ms on 3 task(s) × 3 seed(s) it is better at 5, 50 ms, worse at none and indistinguishable at 25 ms" in q2
@@ -55,7 +56,8 @@ def test_the_answers_follow_the_tables():
     worse = {**FLAT, "tawm-euler": {5: .8, 25: .8, 50: .1}}
     md2 = render(SMOKE, _tables(worse, ERR), NONE_MISSING)
     q1b = _lines(md2, "- No (success at any step)")[0]
-    assert "falls below its 25 ms interval at 50 ms" in q1b
+    assert "falls below its 25 ms interval at 50 ms (0.1 [0.08, 0.12] at 50 ms)" in q1b
+    assert "; against fixed-25ms there it is better at none, worse at 50 ms" in q1b  # degraded, and below the baseline
     assert "against fixed-50ms on 3 task(s) × 3 seed(s) it is better at 5, 25 ms, worse at 50 ms" in _lines(md2, "- By success at any step")[0]
 
 
