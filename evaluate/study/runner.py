@@ -173,20 +173,31 @@ def _kind(c: Cell) -> tuple:
 
 def remaining(cells: list[Cell], status: dict[str, dict], workers: int) -> str:
     """How much is left, priced at the median cell time of the finished cells of the same kind
-    (stage, protocol, reference or curve point): an estimate, said to be one."""
+    (stage, protocol, reference or curve point) and variant; a variant with no finished cell of
+    that kind is priced at the kind's median over every variant, and the text says how many were
+    (a larger model, e.g. the authors' preset 5, costs more): an estimate, said to be one."""
     import statistics
 
     walls: dict[tuple, list[float]] = {}
     for c in cells:
         if status[c.name]["status"] in FINISHED and status[c.name].get("wall_s"):
-            walls.setdefault(_kind(c), []).append(status[c.name]["wall_s"])
+            for key in (_kind(c), (*_kind(c), c.facts.get("variant"))):
+                walls.setdefault(key, []).append(status[c.name]["wall_s"])
     todo = still_to_run(cells, status)
-    priced = [statistics.median(walls[_kind(c)]) for c in todo if _kind(c) in walls]
-    unpriced = len(todo) - len(priced)
-    hours = sum(priced) / 3600
-    return (f"{len(todo)} cell(s) to run: about {hours:.1f} h of cell time, {hours / workers:.1f} h wall with "
+    own = [statistics.median(walls[k]) for c in todo if (k := (*_kind(c), c.facts.get("variant"))) in walls]
+    alike = [statistics.median(walls[_kind(c)]) for c in todo
+             if (*_kind(c), c.facts.get("variant")) not in walls and _kind(c) in walls]
+    unpriced = len(todo) - len(own) - len(alike)
+    alike_variants = sorted({str(c.facts.get("variant")) for c in todo
+                             if (*_kind(c), c.facts.get("variant")) not in walls and _kind(c) in walls})
+    hours = (sum(own) + sum(alike)) / 3600
+    text = (f"{len(todo)} cell(s) to run: about {hours:.1f} h of cell time, {hours / workers:.1f} h wall with "
             f"--workers {workers}, at the median time of the finished cells of each kind (stage, protocol, reference, "
-            f"curve point; every variant priced alike)" + (f"; {unpriced} of kinds not finished yet are not in it" if unpriced else ""))
+            f"curve point) and variant")
+    if alike:
+        text += (f"; {len(alike)} of variants with none of their kind finished ({', '.join(alike_variants)}) at "
+                 "their kind's median over every variant (a larger model costs more)")
+    return text + (f"; {unpriced} of kinds not finished yet are not in it" if unpriced else "")
 
 
 def initial_status(cells: list[Cell], markers: dict[str, dict]) -> dict[str, dict]:

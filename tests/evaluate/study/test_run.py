@@ -140,7 +140,19 @@ def test_what_is_left_is_priced_by_the_finished_cells_of_its_kind():
               "train/v/t/seed2": {"status": "todo"}, "train/v/t/seed3": {"status": "not run"}, curve.name: {"status": "todo"}}
     text = runner.remaining(cells, status, workers=2)
     assert text.startswith("3 cell(s) to run: about 2.0 h of cell time, 1.0 h wall with --workers 2")
-    assert text.endswith("; 1 of kinds not finished yet are not in it")
+    assert text.endswith("; 1 of kinds not finished yet are not in it") and "variants with none" not in text
+
+    # Per variant where it has finished cells of the kind: a dear variant is not priced like a cheap one.
+    def run(variant, seed):
+        return Cell(f"train/{variant}/t/seed{seed}", "train", (variant, str(seed)), facts={"variant": variant})
+
+    cells = [run("cheap", 0), run("dear", 0), run("cheap", 1), run("cheap", 2), run("dear", 1), run("new", 0)]
+    status = {c.name: {"status": "todo"} for c in cells}
+    status |= {"train/cheap/t/seed0": {"status": "done", "wall_s": 600.0}, "train/dear/t/seed0": {"status": "done", "wall_s": 6600.0}}
+    text = runner.remaining(cells, status, workers=1)
+    # 2 × cheap 600 + dear 6600 + new at the kind's median (3600) = 11400 s (priced alike: 4 × 3600)
+    assert text.startswith("4 cell(s) to run: about 3.2 h of cell time"), text
+    assert "; 1 of variants with none of their kind finished (new) at their kind's median" in text
 
 
 @pytest.mark.slow
