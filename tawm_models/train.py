@@ -234,6 +234,15 @@ def _restore_rng(run: Run, state: dict) -> None:
         sampler.rng.bit_generator.state = s
 
 
+def _check_same_store(ckpt: dict, ds: Dataset, out: Path) -> None:
+    """The arguments name the store by path only: one recorded again there (another recipe or seed)
+    would have the run go on training the old model on other episodes, under the old split."""
+    trained = ckpt.get("dataset", {}).get("fingerprint")
+    if trained != ds.fingerprint:
+        raise UserError(f"{out} was trained on another recording of {ds.path} (fingerprint {str(trained)[:12]}, now "
+                        f"{ds.fingerprint[:12]}); --resume needs the same store: pass --overwrite to train it again")
+
+
 def train(cfg: TrainConfig) -> dict:
     """Run (or resume) training; returns the final training-window and validation metrics."""
     cfg = apply_config(cfg)
@@ -243,6 +252,7 @@ def train(cfg: TrainConfig) -> dict:
     start, wall, window, val, best = 0, 0.0, {}, {}, None
     if resume_from is not None:
         ckpt = load_checkpoint(resume_from, map_location=run.device)
+        _check_same_store(ckpt, run.ds, out)
         run.learner.load_state_dict(ckpt["learner"])
         _restore_rng(run, ckpt["trainer"]["rng"])
         start, wall, window = ckpt["update"], ckpt["trainer"]["wall_s"], ckpt["trainer"]["window"]

@@ -192,7 +192,8 @@ DEFAULT = Profile(
     train_args=("--updates", "3000", "--checkpoint-every", "500", "--batch-size", "256"),
     variants=_variants(("--mts3.window", "11", "--mts3.sequence-windows", "8", "--batch-size", "64"),
                        ("2.5ms", "5ms", "10ms", "25ms", "50ms"), _LONG_GRID, ()),
-    long_hold_args=(*LONG_HOLDS, "--episodes", "40"),
+    # 100 as the main store, for the same reason (40 gave 3 validation episodes: every authors run refused).
+    long_hold_args=(*LONG_HOLDS, "--episodes", "100"),
     pe_args=("--dt-grid", *_GRID, "--samples", "256", *_SCORING),
     closed_loop_args={
         "ours": ("--dt-grid", "5ms", "25ms", "50ms", "--episodes", "20", "--seeds", "2", "--episode-length", "2.5s",

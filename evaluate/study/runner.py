@@ -150,7 +150,8 @@ def execute(cells: list[Cell], cfg: StudyConfig, cells_dir: Path, status: dict[s
 def listing(cells: list[Cell], status: dict[str, dict]) -> str:
     """``--list``: the cells that will not run (finished, unavailable) in plan order, then those to
     run numbered in the order they would start; a restored cell whose left-out outputs are
-    recomputed says ``recompute`` and runs where the first cell needing it would."""
+    recomputed says ``recompute`` and runs where the first cell needing it would; a finished cell
+    whose input is made again says ``stale``."""
     todo = in_order_of_need(still_to_run(cells, status), status)
     rest = [c for c in cells if status[c.name]["status"] in TERMINAL]
 
@@ -158,7 +159,10 @@ def listing(cells: list[Cell], status: dict[str, dict]) -> str:
         return f"{state:<12} {start:>5} {c.name}  [{c.stage} {' '.join(c.argv)}]"
 
     lines = [line(c, status[c.name]["status"]) for c in rest]
-    lines += [line(c, "recompute" if status[c.name].get("revived") else "todo", f"#{i}") for i, c in enumerate(todo, 1)]
+    def state(c: Cell) -> str:
+        return "recompute" if status[c.name].get("revived") else "stale" if status[c.name].get("stale") else "todo"
+
+    lines += [line(c, state(c), f"#{i}") for i, c in enumerate(todo, 1)]
     return "\n".join(lines)
 
 
@@ -201,10 +205,17 @@ def remaining(cells: list[Cell], status: dict[str, dict], workers: int) -> str:
 
 
 def initial_status(cells: list[Cell], markers: dict[str, dict]) -> dict[str, dict]:
+    """Each cell's state before running: reused (a done marker of the same digest, every input
+    reused too), unavailable, or todo. A cell's digest covers its own arguments only, so one whose
+    input will be made again (a store recorded to another recipe) is stale and runs again, as make
+    would: its marker alone would reuse a model trained on the old store. ``cells`` in plan order."""
     status = {}
     for c in cells:
         m = markers.get(c.name)
-        if m and m["status"] == "done" and m["digest"] == c.digest:
+        stale = [d for d in c.deps if status[d]["status"] not in ("reused", "unavailable")]
+        if m and m["status"] == "done" and m["digest"] == c.digest and stale:
+            status[c.name] = {"status": "todo", "stale": stale}
+        elif m and m["status"] == "done" and m["digest"] == c.digest:
             status[c.name] = {**m, "status": "reused"}
         elif not available(c) or any(status[d]["status"] == "unavailable" for d in c.deps):
             status[c.name] = {"status": "unavailable", "error": f"not there yet: needs {c.requires}"}

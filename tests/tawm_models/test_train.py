@@ -4,6 +4,7 @@ and the evidence of learning on held-out episodes."""
 from __future__ import annotations
 
 import csv
+import shutil
 import subprocess
 import sys
 from dataclasses import replace
@@ -111,6 +112,18 @@ def test_existing_run_needs_resume_or_overwrite_with_the_same_arguments(tiny_sto
     with pytest.raises(UserError, match="other arguments \\(seed\\)"):
         train(_cfg(tiny_store, out, updates=6, seed=1, resume=True))
     train(_cfg(tiny_store, out, updates=4, overwrite=True))
+
+
+def test_resume_refuses_a_store_recorded_again_at_the_same_path(tiny_store, small_store, tmp_path):
+    store, out = tmp_path / "store.zarr", tmp_path / "run"
+    shutil.copytree(tiny_store, store)
+    train(_cfg(store, out, updates=4))
+    shutil.rmtree(store)
+    shutil.copytree(small_store, store)  # same path and arguments, other episodes
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*")}
+    with pytest.raises(UserError, match="trained on another recording of .*--overwrite"):
+        train(_cfg(store, out, updates=8, resume=True))
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*")} == before  # nothing written
 
 
 def test_same_seed_same_bytes_and_resume_continues_the_same_run(tiny_store, tmp_path):

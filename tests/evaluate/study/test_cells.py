@@ -5,6 +5,8 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import numpy as np
+
 from evaluate.study.cells import Cell, plan, run_cell
 from evaluate.study.profiles import PROFILES, SMOKE
 
@@ -91,3 +93,35 @@ def test_the_core_comparison_is_planned_for_every_seed_before_the_other_variants
     assert [f["seed"] for f in trains[:core]] == sorted(f["seed"] for f in trains[:core])
     assert trains[0]["variant"] == "tawm-euler" and trains[3]["variant"] == "fixed-25ms"
     assert trains[core]["variant"] == "fixed-5ms" and trains[core]["seed"] == 0
+
+
+def test_every_training_run_of_the_committed_profiles_gets_the_split_its_trainer_asks_for():
+    """Each store a profile records splits as its runs' trainer requires (5 validation episodes,
+    every behaviour in every split): checked from the cells' own arguments, recording nothing
+    (the default's 40-episode long-hold store once gave 3 and failed every authors run)."""
+    from types import SimpleNamespace
+
+    import tyro
+
+    from tawm_data.collect import CollectConfig, parse_mix
+    from tawm_data.jobs import assign_behaviours
+    from tawm_data.resample import Dataset
+    from tawm_models.config import TrainConfig
+    from tawm_models.presets import apply_config
+
+    for profile in (p for p in PROFILES.values() if p is not SMOKE):
+        cells = {c.name: c for c in plan(profile, Path("out"), Path("data"))}
+        checked = set()
+        for c in cells.values():
+            if c.stage != "train" or "mts3" in c.argv:
+                continue
+            collect = next(cells[d] for d in c.deps if cells[d].stage == "collect")
+            store = tyro.cli(CollectConfig, args=list(collect.argv))
+            train = apply_config(tyro.cli(TrainConfig, args=list(c.argv)))
+            kinds = np.asarray(assign_behaviours(store.episodes, parse_mix(store.policy, store.mix), store.seed))
+            stand_in = SimpleNamespace(n_episodes=len(kinds), kinds=lambda k=kinds: k, path=collect.out)
+            stand_in._check_every_kind = lambda by_kind, f, s=stand_in: Dataset._check_every_kind(s, by_kind, f)
+            Dataset.split(stand_in, train.split_fractions, train.split_seed, every_kind=train.every_kind,
+                          min_val=train.min_val_episodes)  # raises the trainer's own one-line error
+            checked.add(collect.name)
+        assert any("long-holds" in n for n in checked), profile.name  # the authors' store is among them

@@ -198,6 +198,24 @@ def test_a_rerun_that_replaced_its_folder_forgets_the_restored_cells_inside_it(t
     assert runner.initial_status(cells, markers)["select/v/t/seed0"]["status"] == "todo"
 
 
+def test_a_finished_cell_whose_input_is_made_again_runs_again():
+    """Digests cover a cell's own arguments: a store recorded to another recipe must not leave the
+    models trained on the old one reused (the default's long-hold store went from 40 to 100 episodes)."""
+    from evaluate.study.cells import Cell
+
+    old = [Cell("collect/t", "collect", ("--episodes", "40")),
+           Cell("train/v/t/seed0", "train", ("t",), deps=("collect/t",)),
+           Cell("select/v/t/seed0", "select", ("s",), deps=("train/v/t/seed0",)),
+           Cell("collect/u", "collect", ("u",)), Cell("train/v/u/seed0", "train", ("t", "u"), deps=("collect/u",))]
+    markers = {c.name: {"status": "done", "digest": c.digest, "wall_s": 1.0} for c in old}
+    new = [dataclasses.replace(old[0], argv=("--episodes", "100")), *old[1:]]
+    status = runner.initial_status(new, markers)
+    assert [status[c.name]["status"] for c in new] == ["todo", "todo", "todo", "reused", "reused"]
+    assert status["train/v/t/seed0"]["stale"] == ["collect/t"] and status["select/v/t/seed0"]["stale"] == ["train/v/t/seed0"]
+    assert [ln.split()[0] for ln in runner.listing(new, status).splitlines()] == ["reused", "reused", "todo", "stale", "stale"]
+    assert all(s["status"] == "reused" for s in runner.initial_status(old, markers).values())
+
+
 def test_list_numbers_the_cells_to_run_in_the_order_they_start_and_names_recomputed_inputs():
     from evaluate.study.cells import Cell
 
