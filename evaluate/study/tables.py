@@ -135,9 +135,16 @@ def error_ahead(pe: pd.DataFrame, seconds: float = AHEAD_S, final: bool = True) 
 
 
 def over_seeds(df: pd.DataFrame, by: list[str] = KEY) -> pd.DataFrame:
-    """Mean over tasks per seed, then mean and t-interval over seeds (see the module docstring)."""
+    """Mean over tasks per seed, then mean and t-interval over seeds (see the module docstring).
+
+    Only the seeds that cover every task of the group count: a partial study's seed with one task
+    would otherwise stand beside seeds averaged over three, and their spread is not seed noise."""
     rows = []
     for key, g in df.groupby(by, dropna=False, sort=True):
+        tasks = set(g.task)
+        complete = [s for s, t in g.groupby("seed").task if set(t) == tasks]
+        if complete:
+            g = g[g.seed.isin(complete)]
         per_seed = g.groupby("seed").value.mean()
         value, lo, hi = t_interval(per_seed.to_numpy())
         if len(per_seed) == 1 and len(g) == 1:  # one cell: its own interval over test episodes

@@ -222,3 +222,18 @@ def test_the_error_a_quarter_second_ahead_reads_every_model_at_one_shared_horizo
     assert _lines(md, "- Yes (frame error 0.25 s ahead)")[0].count("better than it") == 1
     assert "against fixed-25ms on 3 task(s) × 3 seed(s) it is better at 5, 25, 50 ms" in _lines(md, "- By frame error 0.25 s ahead")[0]
     assert "### Held-out frame error 0.25 s ahead" in md
+
+
+def test_a_seed_that_covers_fewer_tasks_is_left_out_of_the_interval():
+    from evaluate.study import tables
+
+    def row(task, seed, value):
+        return {"variant": "fixed-50ms", "role": "baseline", "mode": "own", "dt_ms": 25.0, "task": task, "seed": seed,
+                "value": value, "ci_low": value - 0.01, "ci_high": value + 0.01}
+
+    full = [row(t, s, v + s / 100) for s in (0, 1) for t, v in (("a", 0.1), ("b", 0.2), ("c", 0.6))]
+    out = tables.over_seeds(pd.DataFrame(full)).iloc[0]
+    assert out.n_seeds == 2 and np.isclose(out.value, 0.305) and out.ci_low < out.value < out.ci_high
+    # Seed 1 on task a only (a partial study): its 0.11 is not a seed's draw of the three-task mean.
+    out = tables.over_seeds(pd.DataFrame(full[:4])).iloc[0]
+    assert out.n_seeds == 1 and np.isclose(out.value, 0.3) and np.isnan(out.ci_low) and out.n_tasks == 3
