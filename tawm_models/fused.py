@@ -203,9 +203,20 @@ def _time_ms(on: bool, x: torch.Tensor, w: torch.Tensor, b: torch.Tensor, g: tor
     return sorted(times)[len(times) // 2] * 1e3
 
 
+def _busy() -> bool:
+    """Whether other work holds half the cores or more (1-minute load average). Oversubscribed, the
+    kernel's threads lose far more than the eager ops' (2 threads beside the study: 16.0 ms against
+    6.4 ms; idle, the kernel is the faster), so such a measurement must not decide for the machine."""
+    try:
+        return os.getloadavg()[0] >= 0.5 * (os.cpu_count() or 1)
+    except (AttributeError, OSError):  # no load average on this platform
+        return False
+
+
 def choice() -> dict:
     """The measured default: ``{"fused": bool, "fused_ms", "eager_ms", "threads"}`` (forward+backward
-    of a (1024, 512) block at this thread count), measured once per machine and thread count."""
+    of a (1024, 512) block at this thread count), measured once per machine and thread count on a
+    machine not busy with other work; measured on a busy one, it holds for this process only."""
     global _CHOICE
     threads = torch.get_num_threads()
     if _CHOICE is not None and _CHOICE["threads"] == threads:
@@ -218,6 +229,7 @@ def choice() -> dict:
         return _CHOICE
     except (OSError, ValueError):
         pass
+    busy = _busy()  # before measuring: the measurement's own threads count in the load
     with torch.inference_mode(False), torch.enable_grad():  # the first call may come from the planner
         gen = torch.Generator().manual_seed(0)
         x, g = torch.randn(1024, 512, generator=gen).requires_grad_(), torch.randn(1024, 512, generator=gen)
@@ -226,6 +238,8 @@ def choice() -> dict:
         fused_ms = min(fused_ms, _time_ms(True, x, w, b, g))  # interleaved: a load spike hits both
         eager_ms = min(eager_ms, _time_ms(False, x, w, b, g))
     _CHOICE = {"fused": fused_ms < eager_ms, "fused_ms": fused_ms, "eager_ms": eager_ms, "threads": threads}
+    if busy:
+        return _CHOICE
     try:  # the first writer wins: processes started together keep one choice
         tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
         tmp.write_text(json.dumps(_CHOICE))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import pytest
 import torch
@@ -60,6 +61,7 @@ def test_default_follows_the_measurement(monkeypatch, tmp_path):
     monkeypatch.delenv("TAWM_FUSED", raising=False)
     monkeypatch.setattr(fused, "_cache_dir", lambda: tmp_path)
     monkeypatch.setattr(fused, "_CHOICE", None)
+    monkeypatch.setattr(fused, "_busy", lambda: False)  # an idle machine (the suite itself loads it)
     with torch.inference_mode():  # as when the planner makes the first call
         made = fused.choice()
     assert fused.enabled() == (made["fused"] and fused.available())
@@ -103,3 +105,19 @@ def test_decided_by_names_the_switch(monkeypatch):
     assert fused.decided_by() == "TAWM_FUSED"
     with fused.use(True):
         assert fused.decided_by() == "use()"
+
+
+@needs_kernel
+def test_a_choice_measured_on_a_busy_machine_is_not_kept_for_it(monkeypatch, tmp_path):
+    """Measured beside other work, the choice holds for this process only: kept, it decided every
+    later process's path (a 2-thread choice made beside the study kept the slower eager ops)."""
+    monkeypatch.delenv("TAWM_FUSED", raising=False)
+    monkeypatch.setattr(fused, "_cache_dir", lambda: tmp_path)
+    monkeypatch.setattr(fused, "_CHOICE", None)
+    monkeypatch.setattr(fused.os, "getloadavg", lambda: (2.0 * (os.cpu_count() or 1), 0.0, 0.0))
+    made = fused.choice()
+    assert made["fused"] == (made["fused_ms"] < made["eager_ms"]) and not list(tmp_path.glob("*_choice_t*.json"))
+    monkeypatch.setattr(fused, "_CHOICE", None)
+    monkeypatch.setattr(fused.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    fused.choice()
+    assert len(list(tmp_path.glob("*_choice_t*.json"))) == 1
