@@ -11,7 +11,8 @@ def path_line(fused_run: dict | None, eager_run: dict | None) -> str:
     how = fused.decided_by()
     if how == "measurement":
         made = fused.choice()
-        how = f"measured fused {made['fused_ms']:.2f} vs eager {made['eager_ms']:.2f} ms at {made['threads']} thread(s)"
+        how = (f"the machine was busy: the kernel, unmeasured, at {made['threads']} thread(s)" if made.get("busy") else
+               f"measured fused {made['fused_ms']:.2f} vs eager {made['eager_ms']:.2f} ms at {made['threads']} thread(s)")
     if fused_run is None or eager_run is None:
         return f"default path: {default} ({how}); fused path not measured (no kernel here)"
     faster = "fused" if fused_run["ms"] < eager_run["ms"] else "eager"

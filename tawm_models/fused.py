@@ -13,7 +13,8 @@ both paths agree to float32 rounding (tests/tawm_models/test_fused.py).
 **The default follows a measurement**: the first process on a machine that needs the choice
 times forward+backward on a (1024, 512) block both ways at its thread count and keeps the faster
 (cached beside the compiled kernel, so every later process makes the same choice; ``choice()``
-returns it with both timings). Here the kernel measured 2.5× faster than the eager ops (1.0 against
+returns it with both timings). A machine busy with other work measures nothing and takes the kernel
+until an idle process decides. Here the kernel measured 2.5× faster than the eager ops (1.0 against
 2.6 ms on 1024×384, 1 thread); before its exp was written out (it called scalar ``expf``, and the
 Mish loop did not vectorise) it was 2× slower. ``TAWM_FUSED=1`` or ``0`` overrides the measurement;
 ``benchmarks/test_bench_models.py`` times both paths in one run and says whether the default is
@@ -206,7 +207,7 @@ def _time_ms(on: bool, x: torch.Tensor, w: torch.Tensor, b: torch.Tensor, g: tor
 def _busy() -> bool:
     """Whether other work holds half the cores or more (1-minute load average). Oversubscribed, the
     kernel's threads lose far more than the eager ops' (2 threads beside the study: 16.0 ms against
-    6.4 ms; idle, the kernel is the faster), so such a measurement must not decide for the machine."""
+    6.4 ms; idle 0.64 against 2.91 ms), so such a measurement must not decide for the machine."""
     try:
         return os.getloadavg()[0] >= 0.5 * (os.cpu_count() or 1)
     except (AttributeError, OSError):  # no load average on this platform
@@ -216,7 +217,10 @@ def _busy() -> bool:
 def choice() -> dict:
     """The measured default: ``{"fused": bool, "fused_ms", "eager_ms", "threads"}`` (forward+backward
     of a (1024, 512) block at this thread count), measured once per machine and thread count on a
-    machine not busy with other work; measured on a busy one, it holds for this process only."""
+    machine not busy with other work. On a busy one (:func:`_busy`) nothing is measured or kept: the
+    kernel, the faster path wherever it was measured idle, holds for this process (``"busy": True``),
+    so processes started beside each other still take one path (a cell's result must not depend on
+    the worker it ran in), and the first idle process decides for the machine."""
     global _CHOICE
     threads = torch.get_num_threads()
     if _CHOICE is not None and _CHOICE["threads"] == threads:
@@ -229,7 +233,9 @@ def choice() -> dict:
         return _CHOICE
     except (OSError, ValueError):
         pass
-    busy = _busy()  # before measuring: the measurement's own threads count in the load
+    if _busy():
+        _CHOICE = {"fused": True, "fused_ms": None, "eager_ms": None, "threads": threads, "busy": True}
+        return _CHOICE
     with torch.inference_mode(False), torch.enable_grad():  # the first call may come from the planner
         gen = torch.Generator().manual_seed(0)
         x, g = torch.randn(1024, 512, generator=gen).requires_grad_(), torch.randn(1024, 512, generator=gen)
@@ -238,8 +244,6 @@ def choice() -> dict:
         fused_ms = min(fused_ms, _time_ms(True, x, w, b, g))  # interleaved: a load spike hits both
         eager_ms = min(eager_ms, _time_ms(False, x, w, b, g))
     _CHOICE = {"fused": fused_ms < eager_ms, "fused_ms": fused_ms, "eager_ms": eager_ms, "threads": threads}
-    if busy:
-        return _CHOICE
     try:  # the first writer wins: processes started together keep one choice
         tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
         tmp.write_text(json.dumps(_CHOICE))

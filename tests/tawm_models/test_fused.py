@@ -108,16 +108,18 @@ def test_decided_by_names_the_switch(monkeypatch):
 
 
 @needs_kernel
-def test_a_choice_measured_on_a_busy_machine_is_not_kept_for_it(monkeypatch, tmp_path):
-    """Measured beside other work, the choice holds for this process only: kept, it decided every
-    later process's path (a 2-thread choice made beside the study kept the slower eager ops)."""
+def test_a_busy_machine_measures_nothing_and_keeps_nothing(monkeypatch, tmp_path):
+    """Measured beside other work, a choice decided every later process's path (a 2-thread choice
+    made beside the study kept the slower eager ops); busy, every process takes the kernel alike."""
     monkeypatch.delenv("TAWM_FUSED", raising=False)
     monkeypatch.setattr(fused, "_cache_dir", lambda: tmp_path)
     monkeypatch.setattr(fused, "_CHOICE", None)
     monkeypatch.setattr(fused.os, "getloadavg", lambda: (2.0 * (os.cpu_count() or 1), 0.0, 0.0))
-    made = fused.choice()
-    assert made["fused"] == (made["fused_ms"] < made["eager_ms"]) and not list(tmp_path.glob("*_choice_t*.json"))
+    with monkeypatch.context() as m:
+        m.setattr(fused, "_time_ms", lambda *a: pytest.fail("measured on a busy machine"))
+        made = fused.choice()
+        assert made["fused"] and made["busy"] and fused.enabled() and not list(tmp_path.glob("*_choice_t*.json"))
     monkeypatch.setattr(fused, "_CHOICE", None)
     monkeypatch.setattr(fused.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
-    fused.choice()
-    assert len(list(tmp_path.glob("*_choice_t*.json"))) == 1
+    made = fused.choice()
+    assert "busy" not in made and len(list(tmp_path.glob("*_choice_t*.json"))) == 1
