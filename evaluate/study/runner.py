@@ -188,18 +188,20 @@ def remaining(cells: list[Cell], status: dict[str, dict], workers: int) -> str:
             for key in (_kind(c), (*_kind(c), c.facts.get("variant"))):
                 walls.setdefault(key, []).append(status[c.name]["wall_s"])
     todo = still_to_run(cells, status)
-    own = [statistics.median(walls[k]) for c in todo if (k := (*_kind(c), c.facts.get("variant"))) in walls]
-    alike = [statistics.median(walls[_kind(c)]) for c in todo
-             if (*_kind(c), c.facts.get("variant")) not in walls and _kind(c) in walls]
+    own, alike, alike_variants = [], [], set()
+    for c in todo:
+        if (key := (*_kind(c), c.facts.get("variant"))) in walls:
+            own.append(statistics.median(walls[key]))
+        elif _kind(c) in walls:
+            alike.append(statistics.median(walls[_kind(c)]))
+            alike_variants.add(str(c.facts.get("variant")))
     unpriced = len(todo) - len(own) - len(alike)
-    alike_variants = sorted({str(c.facts.get("variant")) for c in todo
-                             if (*_kind(c), c.facts.get("variant")) not in walls and _kind(c) in walls})
     hours = (sum(own) + sum(alike)) / 3600
     text = (f"{len(todo)} cell(s) to run: about {hours:.1f} h of cell time, {hours / workers:.1f} h wall with "
             f"--workers {workers}, at the median time of the finished cells of each kind (stage, protocol, reference, "
             f"curve point) and variant")
     if alike:
-        text += (f"; {len(alike)} of variants with none of their kind finished ({', '.join(alike_variants)}) at "
+        text += (f"; {len(alike)} of variants with none of their kind finished ({', '.join(sorted(alike_variants))}) at "
                  "their kind's median over every variant (a larger model costs more)")
     return text + (f"; {unpriced} of kinds not finished yet are not in it" if unpriced else "")
 
@@ -212,10 +214,11 @@ def initial_status(cells: list[Cell], markers: dict[str, dict]) -> dict[str, dic
     status = {}
     for c in cells:
         m = markers.get(c.name)
+        done = bool(m) and m["status"] == "done" and m["digest"] == c.digest
         stale = [d for d in c.deps if status[d]["status"] not in ("reused", "unavailable")]
-        if m and m["status"] == "done" and m["digest"] == c.digest and stale:
+        if done and stale:
             status[c.name] = {"status": "todo", "stale": stale}
-        elif m and m["status"] == "done" and m["digest"] == c.digest:
+        elif done:
             status[c.name] = {**m, "status": "reused"}
         elif not available(c) or any(status[d]["status"] == "unavailable" for d in c.deps):
             status[c.name] = {"status": "unavailable", "error": f"not there yet: needs {c.requires}"}
