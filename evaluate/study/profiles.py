@@ -87,6 +87,9 @@ class Profile:
     """Variants run for every seed before any other variant starts (cells.plan): the comparison
     all three questions rest on, so a part-way study has its intervals over seeds first."""
     rk4: str = "tawm-rk4-paper"
+    authors: str = "tawm-authors"
+    """The variant trained as the authors' code runs (--config authors): beside their logged Euler
+    row as well as the primary, since that row is their configuration's."""
     time_consistency: tuple[str, ...] = ("tawm-euler-discount-per-step", "tawm-euler-integrated-reward")
     """Variants compared with the primary (the default: discount per second, end-of-window reward):
     the authors' per-step discount, and the reward integrated over the held window."""

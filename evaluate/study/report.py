@@ -4,6 +4,7 @@ and the authors' logged success beside ours where the protocols match."""
 
 from __future__ import annotations
 
+import itertools
 import os
 import shutil
 import time
@@ -36,7 +37,9 @@ def paper_table(final: pd.DataFrame, profile: Profile, any_step: pd.DataFrame | 
     (evaluate.closed_loop.report.PAPER_REFERENCE), and ours at any step (``any_step``) beside it."""
     from evaluate.closed_loop.report import PAPER_REFERENCE
 
-    names = {"baseline": profile.reference_baseline, "RK4": profile.rk4, "Euler": profile.primary}
+    present = {v.name for v in profile.variants}
+    names = {"baseline": (profile.reference_baseline,), "RK4": (profile.rk4,),
+             "Euler": (profile.primary, *([profile.authors] if profile.authors in present else []))}
     ours, anyw = _ours(final, "tawm-paper"), _ours(any_step if any_step is not None else final.iloc[:0], "tawm-paper")
 
     def cell(table: pd.DataFrame, variant: str, dt: float):
@@ -45,8 +48,7 @@ def paper_table(final: pd.DataFrame, profile: Profile, any_step: pd.DataFrame | 
 
     rows = []
     for label, ref in PAPER_REFERENCE.items():
-        variant = next(v for k, v in names.items() if k in label)
-        for dt, theirs in ref.items():
+        for variant, (dt, theirs) in itertools.product(next(v for k, v in names.items() if k in label), ref.items()):
             r, a = cell(ours, variant, dt), cell(anyw, variant, dt)
             rows.append({"model": variant, "paper_dt_ms": dt, "authors": theirs,
                          "ours": np.nan if r is None else r.value, "ci_low": np.nan if r is None else r.ci_low,
@@ -168,7 +170,10 @@ def _paper_section(profile: Profile, paper: pd.DataFrame, missing: list[str]) ->
             "same stepping (docs/design.md §7) on Meta-World v3 / MuJoCo 3.3, trained offline, on this profile's "
             f"{len(profile.tasks)} task(s) — so compare trends and rankings across Δt, not single cells. `ours` is "
             "their metric (success at the last step); `ours_any_step` is the study's (the scripted expert's "
-            "last-step success is near 0 on lever-pull here: `closed_loop/tawm-paper/*/references`).", "",
+            "last-step success is near 0 on lever-pull here: `closed_loop/tawm-paper/*/references`)."
+            + (f" Their Euler row is their configuration's, so it stands beside {profile.authors} (`--config "
+               "authors`, trained on the long-hold store) as well as beside our primary." if any(
+                   v.name == profile.authors for v in profile.variants) else ""), "",
             "- " + _missing(line, missing), "", wide.to_markdown() if len(wide) else "(no rows)", "",
             "Per-cell intervals: `tables/paper_comparison.csv`.", ""]
 

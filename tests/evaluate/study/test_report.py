@@ -136,6 +136,26 @@ def test_success_is_scored_at_any_step_and_the_authors_last_step_metric_sits_bes
     assert "ours_any_step" in paper_part and "their metric (success at the last step)" in paper_part
 
 
+def test_the_authors_configuration_stands_beside_their_euler_row_and_gets_its_own_trend():
+    from evaluate.study import tables
+
+    # Ours falls with Δt as theirs does (their Euler row dips at 20 ms): a positive rank correlation.
+    rates = {1.0: 0.9, 2.5: 0.8, 5.0: 1.0, 10.0: 0.7, 20.0: 0.2, 30.0: 0.3, 50.0: 0.1}
+    episodes = pd.DataFrame([{"variant": "tawm-authors", "role": "time-aware", "mode": "", "dt_ms": dt * 10,
+                              "paper_dt_ms": dt, "protocol": "tawm-paper", "task": "lever-pull-v3", "seed": 0,
+                              "eval_seed": 2, "success_any": float(i < 10 * r), "success_final": float(i < 10 * r),
+                              "final": True} for dt, r in rates.items() for i in range(10)])
+    t = paper_table(tables.success(episodes, "success_final"), SMOKE, tables.success(episodes))
+    mine = t[t.model == "tawm-authors"].set_index("paper_dt_ms")
+    assert mine.authors.to_dict() == {1: .96, 2.5: .97, 5: 1.0, 10: .97, 20: .92, 30: .94, 50: .81}
+    assert np.allclose(mine.ours.to_numpy(), list(rates.values()))
+    # The primary keeps its own rows beside the same logs, empty here.
+    assert t[t.model == "tawm-euler"].ours.isna().all() and len(t[t.model == "tawm-euler"]) == 7
+    md = render(SMOKE, {**_tables(FLAT, ERR), "paper": t}, NONE_MISSING)
+    part = md[md.index("## Beside the authors' logs"):]
+    assert "tawm-authors: Spearman ρ = 0.88 across 7 Δt" in part and "stands beside tawm-authors" in part
+
+
 def test_the_header_states_when_the_finished_cells_ran_over_every_invocation():
     from evaluate.study.report import _span
 
