@@ -223,10 +223,12 @@ def paired_error(rows: pd.DataFrame, primary: str, others: list[str], by: list[s
 
 def best_mode(df: pd.DataFrame, lower_is_better: bool, by: tuple[str, ...] = ()) -> pd.DataFrame:
     """One row per (variant, Δt, ...): a fixed-Δt model at its better mode (direct or adjusted),
-    so every comparison against a baseline gives it its best chance."""
+    so every comparison against a baseline gives it its best chance. On a tie (at its own Δt the
+    two are one controller) direct wins, whatever order the rows came in."""
     if df.empty:
         return df
-    ordered = df.sort_values("value", ascending=lower_is_better, na_position="last")
+    ordered = df.sort_values(["value", "mode"], ascending=[lower_is_better, False], na_position="last",
+                             kind="stable")
     return ordered.drop_duplicates(["variant", "dt_ms", *by]).sort_values(["variant", *by, "dt_ms"]).reset_index(drop=True)
 
 

@@ -257,3 +257,14 @@ def test_a_seed_that_covers_fewer_tasks_is_left_out_of_the_interval():
     # Seed 1 on task a only (a partial study): its 0.11 is not a seed's draw of the three-task mean.
     out = tables.over_seeds(pd.DataFrame(full[:4])).iloc[0]
     assert out.n_seeds == 1 and np.isclose(out.value, 0.3) and np.isnan(out.ci_low) and out.n_tasks == 3
+
+
+def test_a_fixed_model_at_a_tie_between_its_modes_is_shown_direct_whatever_the_row_order():
+    from evaluate.study.tables import best_mode
+
+    rows = pd.DataFrame([{"variant": "fixed-25ms", "mode": m, "dt_ms": 25.0, "value": 0.5} for m in ("direct", "adjusted")]
+                        + [{"variant": "fixed-25ms", "mode": "adjusted", "dt_ms": 50.0, "value": 0.7},
+                           {"variant": "fixed-25ms", "mode": "direct", "dt_ms": 50.0, "value": 0.6}])
+    for order in (rows, rows.iloc[::-1], rows.sample(frac=1.0, random_state=3)):
+        best = best_mode(order, lower_is_better=False).set_index("dt_ms")
+        assert best.loc[25.0, "mode"] == "direct" and best.loc[50.0, "mode"] == "adjusted"
