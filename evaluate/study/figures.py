@@ -37,6 +37,8 @@ def error_vs_dt(error: pd.DataFrame, path: Path) -> Path:
     fig, ax = plt.subplots(figsize=(7, 4))
     if len(error):
         _lines(ax, error, "one-step frame RMSE (train-std units)")
+        if (error.value > 0).all():  # errors span decades (the references at 1 ms to tawm-authors): log
+            ax.set_yscale("log")
     ax.set_xlabel("control period Δt (ms)")
     ax.set_title("Held-out prediction error (fixed-Δt models at their better mode)")
     _legend(ax)
