@@ -172,8 +172,8 @@ def _paper_section(profile: Profile, paper: pd.DataFrame, missing: list[str]) ->
             "their metric (success at the last step); `ours_any_step` is the study's (the scripted expert's "
             "last-step success is near 0 on lever-pull here: `closed_loop/tawm-paper/*/references`)."
             + (f" Their Euler row is their configuration's, so it stands beside {profile.authors} (`--config "
-               "authors`, trained on the long-hold store) as well as beside our primary." if any(
-                   v.name == profile.authors for v in profile.variants) else ""), "",
+               "authors`, trained on the long-hold store) as well as beside our primary."
+               if profile.authors in set(paper.get("model", ())) else ""), "",
             "- " + _missing(line, missing), "", wide.to_markdown() if len(wide) else "(no rows)", "",
             "Per-cell intervals: `tables/paper_comparison.csv`.", ""]
 
