@@ -196,6 +196,9 @@ def remaining(cells: list[Cell], status: dict[str, dict], workers: int) -> str:
             alike.append(statistics.median(walls[_kind(c)]))
             alike_variants.add(str(c.facts.get("variant")))
     unpriced = len(todo) - len(own) - len(alike)
+    if todo and unpriced == len(todo):
+        return (f"{len(todo)} cell(s) to run: none priced, no cell of their kinds (stage, protocol, reference, "
+                "curve point) has finished in this folder yet")
     hours = (sum(own) + sum(alike)) / 3600
     text = (f"{len(todo)} cell(s) to run: about {hours:.1f} h of cell time, {hours / workers:.1f} h wall with "
             f"--workers {workers}, at the median time of the finished cells of each kind (stage, protocol, reference, "

@@ -141,6 +141,11 @@ def test_what_is_left_is_priced_by_the_finished_cells_of_its_kind():
     text = runner.remaining(cells, status, workers=2)
     assert text.startswith("3 cell(s) to run: about 2.0 h of cell time, 1.0 h wall with --workers 2")
     assert text.endswith("; 1 of kinds not finished yet are not in it") and "variants with none" not in text
+    # Nothing finished of any kind left (a fresh `paper` folder): no "0.0 h" that reads as free.
+    nothing = {c.name: {"status": "todo"} for c in cells}
+    assert runner.remaining(cells, nothing, workers=2) == (
+        "5 cell(s) to run: none priced, no cell of their kinds (stage, protocol, reference, curve point) has "
+        "finished in this folder yet")
 
     # Per variant where it has finished cells of the kind: a dear variant is not priced like a cheap one.
     def run(variant, seed):
