@@ -134,17 +134,22 @@ def error_ahead(pe: pd.DataFrame, seconds: float = AHEAD_S, final: bool = True) 
     return sel[columns].reset_index(drop=True)
 
 
-def over_seeds(df: pd.DataFrame, by: list[str] = KEY) -> pd.DataFrame:
-    """Mean over tasks per seed, then mean and t-interval over seeds (see the module docstring).
+def complete_seeds(g: pd.DataFrame) -> pd.DataFrame:
+    """The rows of the training seeds that cover every task of ``g`` (all rows when none does).
 
-    Only the seeds that cover every task of the group count: a partial study's seed with one task
-    would otherwise stand beside seeds averaged over three, and their spread is not seed noise."""
+    A partial study's seed on one task would otherwise stand beside seeds over three: in a mean
+    over seeds its spread is not seed noise, and in a mean over strata its task counts twice."""
+    tasks = set(g.task)
+    complete = [s for s, t in g.groupby("seed").task if set(t) == tasks]
+    return g[g.seed.isin(complete)] if complete else g
+
+
+def over_seeds(df: pd.DataFrame, by: list[str] = KEY) -> pd.DataFrame:
+    """Mean over tasks per seed, then mean and t-interval over seeds (see the module docstring),
+    over the :func:`complete_seeds` of each group."""
     rows = []
     for key, g in df.groupby(by, dropna=False, sort=True):
-        tasks = set(g.task)
-        complete = [s for s, t in g.groupby("seed").task if set(t) == tasks]
-        if complete:
-            g = g[g.seed.isin(complete)]
+        g = complete_seeds(g)
         per_seed = g.groupby("seed").value.mean()
         value, lo, hi = t_interval(per_seed.to_numpy())
         if len(per_seed) == 1 and len(g) == 1:  # one cell: its own interval over test episodes
@@ -163,7 +168,8 @@ metric, success at the last step, is near 0 for the scripted expert on lever-pul
 
 def success(episodes: pd.DataFrame, metric: str = HEADLINE, final: bool = True,
             by: tuple[str, ...] = ("protocol",)) -> pd.DataFrame:
-    """Mean ``metric`` of each (variant, mode, Δt, ...) over its strata, with its 95 % interval."""
+    """Mean ``metric`` of each (variant, mode, Δt, ...) over its strata, with its 95 % interval,
+    over the :func:`complete_seeds` of each group (so every task weighs the same)."""
     from evaluate.closed_loop.report import stratified_mean_ci
 
     cols = [*KEY, *by, "value", "ci_low", "ci_high", "n_seeds", "n_tasks", "n"]
@@ -174,6 +180,7 @@ def success(episodes: pd.DataFrame, metric: str = HEADLINE, final: bool = True,
     ep = ep.assign(dt_ms=ep.paper_dt_ms.where(ep.protocol == "tawm-paper", ep.dt_ms))
     rows = []
     for key, g in ep.groupby([*KEY, *by], dropna=False, sort=True):
+        g = complete_seeds(g)
         strata = [s[metric].to_numpy(float) for _, s in g.groupby(["task", "seed", "eval_seed"])]
         value, lo, hi = stratified_mean_ci(strata)
         rows.append({**dict(zip([*KEY, *by], key, strict=True)), "value": value, "ci_low": lo, "ci_high": hi,

@@ -259,6 +259,21 @@ def test_a_seed_that_covers_fewer_tasks_is_left_out_of_the_interval():
     assert out.n_seeds == 1 and np.isclose(out.value, 0.3) and np.isnan(out.ci_low) and out.n_tasks == 3
 
 
+def test_success_pools_only_the_seeds_that_cover_every_task():
+    from evaluate.study import tables
+
+    # Seed 0 on both tasks (easy 1.0, hard 0.0), seed 1 on the easy one only: counting seed 1 would weigh
+    # the easy task twice (0.667) and call the mean two seeds'.
+    seed0 = _episodes({("tawm-euler-discount-per-step", "easy"): 1.0, ("tawm-euler-discount-per-step", "hard"): 0.0})
+    seed1 = _episodes({("tawm-euler-discount-per-step", "easy"): 1.0}).assign(seed=1)
+    out = tables.success(pd.concat([seed0, seed1], ignore_index=True)).iloc[0]
+    assert out.value == 0.5 and out.n_seeds == 1 and out.n_tasks == 2 and out.n == 20
+    # Once seed 1 covers both tasks it counts.
+    seed1 = _episodes({("tawm-euler-discount-per-step", "easy"): 1.0, ("tawm-euler-discount-per-step", "hard"): 0.5}).assign(seed=1)
+    out = tables.success(pd.concat([seed0, seed1], ignore_index=True)).iloc[0]
+    assert out.value == 0.625 and out.n_seeds == 2 and out.n == 40
+
+
 def test_a_fixed_model_at_a_tie_between_its_modes_is_shown_direct_whatever_the_row_order():
     from evaluate.study.tables import best_mode
 
