@@ -234,6 +234,7 @@ def best_mode(df: pd.DataFrame, lower_is_better: bool, by: tuple[str, ...] = ())
     two are one controller) direct wins, whatever order the rows came in."""
     if df.empty:
         return df
+    # Descending mode puts "direct" before "adjusted" on equal values; stable keeps any other order.
     ordered = df.sort_values(["value", "mode"], ascending=[lower_is_better, False], na_position="last",
                              kind="stable")
     return ordered.drop_duplicates(["variant", "dt_ms", *by]).sort_values(["variant", *by, "dt_ms"]).reset_index(drop=True)
