@@ -203,3 +203,41 @@ def test_cells_run_on_a_dask_cluster(tmp_path):
                           device="cpu", progress=False)
         res = runner.run(cfg, profile)
     assert res["executed"] == 4 and {s["status"] for s in res["status"].values()} == {"done"}
+
+
+def test_no_more_cells_are_in_flight_than_workers(tmp_path, monkeypatch):
+    """A cell waiting in a process pool's queue cannot be cancelled, so one submitted beyond the
+    workers would still start after --stop-after; the runner keeps none waiting."""
+    import contextlib
+    import time
+    from concurrent.futures import ThreadPoolExecutor
+
+    from evaluate.study.cells import Cell
+    from tawm_data import executors
+
+    submitted, busiest = [], [0]
+
+    class Recording(ThreadPoolExecutor):
+        def submit(self, fn, /, *args, **kwargs):
+            busiest[0] = max(busiest[0], 1 + sum(not f.done() for f in submitted))
+            submitted.append(super().submit(fn, *args, **kwargs))
+            return submitted[-1]
+
+    @contextlib.contextmanager
+    def pool(scheduler, workers):
+        with Recording(max_workers=workers) as p:
+            yield p
+
+    def slow(stage, args, threads):
+        time.sleep(0.2)
+        return {"ok": True, "wall_s": 0.2, "error": "", "log": ""}
+
+    monkeypatch.setattr(executors, "executor", pool)
+    monkeypatch.setattr(runner, "run_cell", slow)
+    cells = [Cell(f"train/v/t/seed{i}", "train", (str(i),)) for i in range(6)]
+    status = {c.name: {"status": "todo"} for c in cells}
+    cells_dir = tmp_path / "cells"
+    cells_dir.mkdir()
+    cfg = StudyConfig(profile="smoke", out=tmp_path, device="cpu", progress=False, workers=2)
+    assert runner.execute(cells, cfg, cells_dir, status) == 6
+    assert busiest[0] == 2
