@@ -164,7 +164,10 @@ def trend(ours: dict[float, float], theirs: dict[float, float]) -> str:
     if np.ptp(a) == 0 or np.ptp(b) == 0:
         return f"ours is constant ({a[0]:.3g}) across {len(common)} Δt: no ranking to compare"
     rho = stats.spearmanr(a, b).statistic
-    return f"Spearman ρ = {rho:.2f} across {len(common)} Δt"
+    # A row of zeros with one success gets a sizeable ρ from where that one success fell: say so.
+    distinct = len(set(a))
+    ties = f", ours taking only {distinct} distinct values" if distinct < len(common) else ""
+    return f"Spearman ρ = {rho:.2f} across {len(common)} Δt{ties}"
 
 
 def paper_sentence(ours: dict[str, dict[float, float]], theirs: dict[str, dict[float, float]], primary: str,

@@ -283,3 +283,11 @@ def test_a_fixed_model_at_a_tie_between_its_modes_is_shown_direct_whatever_the_r
     for order in (rows, rows.iloc[::-1], rows.sample(frac=1.0, random_state=3)):
         best = best_mode(order, lower_is_better=False).set_index("dt_ms")
         assert best.loc[25.0, "mode"] == "direct" and best.loc[50.0, "mode"] == "adjusted"
+
+
+def test_a_trend_resting_on_ties_says_how_few_values_ours_takes():
+    theirs = {1.0: .96, 2.5: .97, 5.0: 1.0, 10.0: .97, 20.0: .92, 30.0: .94, 50.0: .81}
+    one_success = {dt: (1 / 60 if dt == 5.0 else 0.0) for dt in theirs}
+    line = answers.trend(one_success, theirs)
+    assert line.startswith("Spearman ρ = 0.62 across 7 Δt") and line.endswith("ours taking only 2 distinct values")
+    assert answers.trend({dt: dt / 100 for dt in theirs}, theirs) == "Spearman ρ = -0.68 across 7 Δt"  # no ties: nothing added
