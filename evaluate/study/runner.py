@@ -106,8 +106,8 @@ def execute(cells: list[Cell], cfg: StudyConfig, cells_dir: Path, status: dict[s
 
     todo = in_order_of_need(still_to_run(cells, status), status)
     # No more in flight than there are workers: a process pool moves a queued cell into its call
-    # queue at once, where cancel() cannot take it back, so a deeper window let one more cell
-    # (up to a half-hour train) start after --stop-after.
+    # queue at once, where cancel() cannot take it back, so a deeper window let every queued cell
+    # (each up to a half-hour train) start after --stop-after.
     window = max(cfg.workers, 1)
     ran, start, stopped = 0, time.perf_counter(), False
 
