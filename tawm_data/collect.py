@@ -11,6 +11,7 @@ import shutil
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Literal
 
 import tyro
 
@@ -20,10 +21,10 @@ from tawm_data.executors import check_scheduler, check_workers
 from tawm_data.integrity import verify
 from tawm_data.jobs import plan_jobs, run_jobs
 from tawm_data.paths import check_writable
-from tawm_data.schedule import SCHEDULES
+from tawm_data.schedule import SCHEDULES, WHOLE_PERIODS, PeriodDraw
 from tawm_data.store import Store
 from tawm_data.tasks import MAX_PHYSICS_DT, MIN_PHYSICS_DT, check_task
-from tawm_data.units import Seconds, format_ms, steps_of
+from tawm_data.units import Seconds, SecondsList, format_ms, steps_of
 
 DEFAULT_TASKS = ["lever-pull-v3", "sweep-into-v3", "handle-pull-v3"]
 
@@ -52,13 +53,18 @@ class CollectConfig:
     episode_length: Seconds = 6.25
     """Simulated duration of an episode (default: Meta-World's 500 steps x 12.5 ms)."""
     schedule: str = "aligned"
-    """Hold schedule: aligned (default: blocks of 8-16 holds at 20, 30 or 50 ms, whose sub-windows
-    chain into sequences at every shorter grid Δt; the long Δt get 3-6× the sequences of mixed),
-    mixed (blocks of every grid period and of log-uniform holds; the default before issue 13),
-    loguniform holds on [h, max-hold], grid (one grid period per episode), or fixed (every hold
-    exactly --max-hold: a fixed-rate agent's own data)."""
+    """Hold schedule: aligned, mixed, loguniform, grid, fixed or period (tawm_data.schedule; README "Recording")."""
     max_hold: Seconds = 0.05
-    """Longest hold (control period) drawn by the schedule."""
+    """Longest hold (control period) drawn by the schedule; fixed: every hold."""
+    min_hold: Seconds = 0.01
+    """Shortest control period of --schedule period."""
+    period_draw: Literal["loguniform", "uniform", "choice"] = "loguniform"
+    """How --schedule period draws an episode's period: on [--min-hold, --max-hold], or among --periods."""
+    periods: SecondsList = field(default_factory=list)
+    """The periods of --period-draw choice, each equally likely."""
+    decisions: int = 0
+    """Decisions per episode for the one-period schedules (period, fixed, grid); 0: --episode-length
+    alone. An episode lasts max(decisions x period, --episode-length)."""
     stop_on_success: bool = False
     """End an episode at its first success (on the native 12.5 ms grid)."""
     seed: int = 0
@@ -78,7 +84,16 @@ class CollectConfig:
         """The arguments that determine the stores' contents (stored as the ``config`` attr)."""
         keep = ("policy", "mix", "episodes", "physics_dt", "episode_length", "schedule", "max_hold",
                 "stop_on_success", "seed")
-        return {k: v for k, v in asdict(self).items() if k in keep}
+        out = {k: v for k, v in asdict(self).items() if k in keep}
+        if self.schedule == "period":
+            out.update(min_hold=self.min_hold, period_draw=self.period_draw, periods=list(self.periods))
+        if self.decisions:  # stores recorded before the option keep their identity
+            out["decisions"] = self.decisions
+        return out
+
+    def period(self) -> PeriodDraw:
+        """The period schedule's draw and the episode length in decisions."""
+        return PeriodDraw(self.min_hold, self.max_hold, self.period_draw, tuple(self.periods), self.decisions)
 
 
 def parse_mix(policy: str, mix: str) -> dict[str, float]:
@@ -128,6 +143,7 @@ def validate(cfg: CollectConfig) -> None:
     steps_of(cfg.max_hold, cfg.physics_dt, "--max-hold")  # holds are whole physics steps
     if cfg.schedule not in SCHEDULES:
         raise UserError(f"unknown --schedule {cfg.schedule!r}: use one of {', '.join(SCHEDULES)}")
+    _check_period(cfg)
     if cfg.resume and cfg.overwrite:
         raise UserError("--resume and --overwrite contradict each other: pick one")
     check_workers(cfg.workers)
@@ -145,11 +161,37 @@ def validate(cfg: CollectConfig) -> None:
     _check_size(cfg)
 
 
+def _check_period(cfg: CollectConfig) -> None:
+    if cfg.decisions < 0:
+        raise UserError(f"--decisions must be >= 0 (got {cfg.decisions})")
+    if cfg.decisions and cfg.schedule not in WHOLE_PERIODS:
+        raise UserError(f"--decisions counts control periods, which --schedule {cfg.schedule} does not keep: "
+                        f"use it with --schedule {', '.join(WHOLE_PERIODS)}, or give --episode-length alone")
+    if cfg.schedule != "period":
+        return
+    if cfg.period_draw == "choice":
+        if not cfg.periods:
+            raise UserError("--period-draw choice needs --periods, e.g. --periods 10ms 25ms 50ms")
+        for p in cfg.periods:
+            steps_of(p, cfg.physics_dt, "--periods")
+    elif not cfg.physics_dt - 1e-12 <= cfg.min_hold <= cfg.max_hold:
+        raise UserError(f"--schedule period draws periods on [--min-hold, --max-hold]: need h <= --min-hold <= "
+                        f"--max-hold (got {format_ms(cfg.min_hold)}, {format_ms(cfg.max_hold)})")
+
+
+def _longest_episode(cfg: CollectConfig) -> float:
+    """The longest an episode can last, seconds (for the disk check)."""
+    if not cfg.decisions:
+        return cfg.episode_length
+    longest = cfg.period().longest() if cfg.schedule == "period" else cfg.max_hold
+    return max(cfg.episode_length, cfg.decisions * longest)
+
+
 def _check_size(cfg: CollectConfig) -> None:
     from tawm_data.jobs import recorder_for  # builds the envs the collection uses anyway
 
     state_size = max(recorder_for(t, cfg.physics_dt).state_size for t in cfg.task)
-    rows = round(cfg.episode_length / cfg.physics_dt) + 1
+    rows = round(_longest_episode(cfg) / cfg.physics_dt) + 1
     check_fits(cfg.out, cfg.episodes * len(cfg.task), rows, state_size, cfg.workers or os.cpu_count() or 1)
 
 

@@ -22,10 +22,13 @@ from tawm_data.chains import chain_table
 from tawm_data.errors import UserError, cli_main
 from tawm_data.integrity import verify
 from tawm_data.resample import Dataset
+from tawm_data.schedule import period_of
 from tawm_data.store import Store
 from tawm_data.units import SecondsList, format_ms
 
 DEFAULT_GRID = [0.0005, 0.001, 0.0025, 0.005, 0.01, 0.02, 0.03, 0.05]
+PERIOD_BANDS_MS = (0.0, 10.0, 25.0, 50.0, 100.0, 200.0, 300.0, 500.0, np.inf)
+"""Edges of the control-period bands that episodes of one period each are counted in (left-closed)."""
 
 
 @dataclass
@@ -79,8 +82,20 @@ def episode_summary(store: Store) -> dict[str, Any]:
         "success": int(success.sum()),
         "duration_s": {"min": float(seconds.min()), "max": float(seconds.max())},
         "policy": by_policy,
-        "schedule": dict(sorted(Counter(str(v) for v in store.meta("schedule")).items())),
+        "schedule": dict(sorted(Counter(str(v).partition(":")[0] for v in store.meta("schedule")).items())),
+        "period_bands": period_bands(store),
     }
+
+
+def period_bands(store: Store) -> dict[str, int]:
+    """Episodes per control-period band, for the episodes that hold one period throughout (period, fixed, grid)."""
+    ks = [period_of(v) for v in store.meta("schedule")]
+    ms = pd.Series([k * store.physics_dt * 1000 for k in ks if k is not None], dtype=float)
+    if ms.empty:
+        return {}
+    bands = pd.cut(ms, PERIOD_BANDS_MS, right=False)
+    counts = bands.value_counts(sort=False)
+    return {f"{b.left:g}-{b.right:g} ms": int(n) for b, n in counts.items() if n}
 
 
 def inspect_store(cfg: InspectConfig) -> dict[str, Any]:
@@ -116,6 +131,7 @@ def render(report: dict[str, Any]) -> str:
     ep = report["episodes"]
     pol = ", ".join(f"{p} {v['episodes']} ({v['success']} succeeded)" for p, v in ep["policy"].items())
     sched = ", ".join(f"{s} {n}" for s, n in ep["schedule"].items())
+    bands = ", ".join(f"{b} {n}" for b, n in ep.get("period_bands", {}).items())
     vers = ", ".join(f"{k} {v}" for k, v in report["versions"].items())
     lo, hi = ep["duration_s"]["min"], ep["duration_s"]["max"]
     lines = [
@@ -125,6 +141,7 @@ def render(report: dict[str, Any]) -> str:
         + (f"{lo:g} s each" if lo == hi else f"{lo:g}-{hi:g} s long"),
         f"policy  {pol or '-'}",
         f"holds   {sched or '-'}",
+        *([f"periods {bands} (episodes per control-period band)"] if bands else []),
         f"versions {vers or '-'}   commit {report['git_commit']}",
         "",
     ]

@@ -77,7 +77,7 @@ def recorder_for(task: str, physics_dt: float) -> Any:
 def run_episode(job: EpisodeJob, cfg: Any) -> Any:
     """Record one job's episode (runs in a worker)."""
     rec = recorder_for(job.task, cfg.physics_dt)
-    ep = rec.record(job.seed, job.behaviour, cfg.episode_length, cfg.schedule, cfg.max_hold)
+    ep = rec.record(job.seed, job.behaviour, cfg.episode_length, cfg.schedule, cfg.max_hold, period=cfg.period())
     if cfg.stop_on_success and ep.success:
         ep = rec.truncate_at_success(ep)
     ep.index = job.index

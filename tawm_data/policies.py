@@ -63,22 +63,40 @@ class OrnsteinUhlenbeck:
 
 NATIVE_DT = 0.0125
 """Meta-World's control period: the scripted policies' gains assume one decision per 12.5 ms."""
-REACH_FRACTION = 0.5
-"""Share of the gap to its waypoint that the expert's hand target may cover in one long hold."""
+
+
+@dataclass(frozen=True)
+class LongHold:
+    """How the expert adapts a scripted policy to holds longer than 12.5 ms (docs/decisions.md)."""
+
+    fraction: float = 0.5
+    """Share of the gap to the waypoint the hand target may cover in one hold."""
+    max_move: float = np.inf
+    """Farthest the hand target may move in one hold, metres per axis."""
+    open_while_descending: bool = False
+    """Keep the gripper open while the hand descends onto its waypoint (it would close above the object)."""
+
+
+LONG_HOLD = {
+    "lever-pull-v3": LongHold(fraction=0.3),
+    "handle-pull-v3": LongHold(fraction=0.8, max_move=0.02),
+    "sweep-into-v3": LongHold(open_while_descending=True),
+}
+"""Per-task settings where the default one fails at long periods; others take LongHold()."""
+LONG_HOLD_ABOVE = 0.05
+"""The per-task settings apply to holds longer than this (s): up to it every task takes LongHold(),
+so every store and closed loop at 10-50 ms holds is as the default study recorded it."""
 
 
 class Expert:
     """Meta-World's scripted policy for the task (``metaworld.policies``), made hold-aware.
 
-    The scripted policies command a hand velocity p·(target − hand) tuned for 12.5 ms steps; held
-    longer, the hand target runs past the policy's waypoint (lever-pull's p = 25 overshoots from
-    50 ms on). For a hold longer than 12.5 ms each axis of the command is clipped to the one whose
-    hold moves the hand target half way to the waypoint (docs/design.md §2: a[0:3]/100 m per
-    12.5 ms; half, because the hand lags its mocap target and the next decision sees the hand),
-    so a hold never overshoots; holds of 12.5 ms or less are unchanged. Measured on lever-pull
-    (5 episodes of 2.5 s, success at any step) this takes 100 ms holds from 0 to 0.8 but leaves
-    50 ms at 0.4: the closed-loop summary flags cells where the expert is below its ceiling. A policy without a waypoint (``_desired_pos``) gets its command scaled by
-    12.5 ms / hold instead.
+    The scripted policies command a hand velocity p·(waypoint − hand) tuned for 12.5 ms decisions;
+    held longer, the hand target runs past the waypoint. For a longer hold each axis of the
+    command is clipped so that the hold moves the hand target at most a share of the way to the
+    waypoint (and at most ``max_move``; :class:`LongHold`), so a hold never overshoots; holds of
+    12.5 ms or less are unchanged. A policy without a waypoint (``_desired_pos``) gets its command
+    scaled by 12.5 ms / hold instead.
     """
 
     needs_obs = True
@@ -89,6 +107,7 @@ class Expert:
         if task not in ENV_POLICY_MAP:
             raise UserError(f"Meta-World has no scripted expert for {task!r}; use --policy random")
         self.policy = ENV_POLICY_MAP[task]()
+        self.long_hold = LONG_HOLD.get(task, LongHold())
 
     def act(self, obs: np.ndarray, hold_dt: float) -> np.ndarray:
         with warnings.catch_warnings():
@@ -96,12 +115,17 @@ class Expert:
             action = np.asarray(self.policy.get_action(obs), dtype=np.float64)
             if hold_dt <= NATIVE_DT + 1e-12:
                 return action
-            if hasattr(self.policy, "_desired_pos"):
-                parsed = self.policy._parse_obs(obs)
-                reach = np.abs(self.policy._desired_pos(parsed) - parsed["hand_pos"]) * 100 * NATIVE_DT / hold_dt * REACH_FRACTION
-                action[:3] = np.clip(action[:3], -reach, reach)
-            else:
+            if not hasattr(self.policy, "_desired_pos"):
                 action[:3] *= NATIVE_DT / hold_dt
+                return action
+            parsed = self.policy._parse_obs(obs)
+            hand = np.asarray(parsed["hand_pos"], dtype=np.float64)
+            gap = np.abs(np.broadcast_to(self.policy._desired_pos(parsed), hand.shape) - hand)
+            settings = self.long_hold if hold_dt > LONG_HOLD_ABOVE + 1e-12 else LongHold()
+            reach = np.minimum(gap * settings.fraction, settings.max_move) * 100 * NATIVE_DT / hold_dt
+            action[:3] = np.clip(action[:3], -reach, reach)
+            if settings.open_while_descending and gap[2] > 0.02 and np.linalg.norm(gap[:2]) < 0.04:
+                action[3] = -1.0  # fingers close within a long hold, before the hand is down
             return action
 
 

@@ -20,7 +20,7 @@ from tawm_data.batch_labels import batch_label, label_rows
 from tawm_data.evaluation import StateEvaluator, observation
 from tawm_data.frames import FrameGatherer, FrameSpec
 from tawm_data.policies import MediumRecipe, design_kind, make_policy
-from tawm_data.schedule import draw_holds
+from tawm_data.schedule import PeriodDraw, episode_holds
 from tawm_data.tasks import NATIVE_CONTROL_DT, draw_layout, start_episode
 
 
@@ -81,15 +81,17 @@ class Recorder:
         max_hold: float,
         recipe: MediumRecipe | None = None,
         label: bool = True,
+        period: PeriodDraw | None = None,
     ) -> Episode:
-        """Record one episode; ``label=False`` skips the reward/success pass (benchmarks only)."""
+        """Record one episode; ``label=False`` skips the reward/success pass (benchmarks only);
+        ``period`` draws the ``period`` schedule's control period and lengths in decisions."""
         env, h = self.env, self.h
         model, data = env.model, env.data
         rng = np.random.default_rng(seed)
         layout = draw_layout(env, rng)
         start_episode(env, h)
-        n_steps = max(1, round(duration / h))
-        holds, schedule_label = draw_holds(schedule, n_steps, h, max_hold, rng)
+        holds, schedule_label = episode_holds(schedule, duration, h, max_hold, rng, period)
+        n_steps = int(holds.sum())
         policy = make_policy(behaviour, self.task, rng, recipe)
         goal = np.array(env._get_pos_goal(), dtype=np.float64)
 

@@ -12,20 +12,26 @@ decides which Δt have exact transitions *and* sequences:
   max_hold), in a seeded order, repeating. Every shorter grid Δt divides one of them, so each
   hold's sub-windows chain into sequences there too: per 6.25 s episode ~50 spaced 3-step
   sequences at 30 and 50 ms and ~120 at 25 ms, where ``mixed`` has 16, 9 and 42, and the same
-  ~6 000 at 1 ms (issue 13: the long Δt were starved);
-- ``mixed`` (the default before issue 13): the episode is cut into blocks of 0.3–0.6 s; the blocks run through a
-  loguniform block and then every grid period, in a seeded order, and repeat. Each episode thus
-  holds sequences at every grid Δt as well as the log-uniform holds, so any split by episode has
-  test data at every Δt of the grid.
+  ~6 000 at 1 ms;
+- ``mixed``: the episode is cut into blocks of 0.3–0.6 s; the blocks run through a loguniform
+  block and then every grid period, in a seeded order, and repeat;
+- ``period``: one control period per episode, drawn from a range (or a list), a new action at
+  every period, as the paper's agents collected their data (:class:`PeriodDraw`).
 """
 
 from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from tawm_data.errors import UserError
 
-SCHEDULES = ("mixed", "aligned", "loguniform", "grid", "fixed")
+SCHEDULES = ("mixed", "aligned", "loguniform", "grid", "fixed", "period")
+PERIOD_DRAWS = ("loguniform", "uniform", "choice")
+WHOLE_PERIODS = ("fixed", "grid", "period")
+"""Schedules whose episodes are whole control periods, so a length in decisions means something."""
 GRID_MS = (0.5, 1.0, 2.5, 5.0, 10.0, 12.5, 20.0, 25.0, 30.0, 50.0)  # 25 ms: the fixed-Δt baseline (docs/design.md §1)
 ALIGNED_MS = (20.0, 30.0, 50.0)  # every grid period below divides one of them
 ALIGNED_HOLDS = (8, 16)  # holds per aligned block (inclusive)
@@ -111,3 +117,70 @@ def draw_holds(kind: str, n_steps: int, physics_dt: float, max_hold: float, rng:
     if kind == "loguniform":
         return _fit(_loguniform(n_steps, k_max, rng), n_steps), "loguniform"
     return _mixed(n_steps, physics_dt, periods, k_max, rng), "mixed"
+
+
+@dataclass(frozen=True)
+class PeriodDraw:
+    """The ``period`` schedule's draw of one control period per episode, and episode lengths in decisions."""
+
+    low: float = 0.01
+    """Shortest period, seconds."""
+    high: float = 0.5
+    """Longest period, seconds."""
+    draw: str = "loguniform"
+    """loguniform or uniform on [low, high], snapped to a multiple of h; or choice among ``periods``."""
+    periods: tuple[float, ...] = field(default_factory=tuple)
+    """The periods of ``choice``, seconds (each equally likely)."""
+    decisions: int = 0
+    """Decisions per episode (0: the episode's duration alone); an episode is never shorter than its duration."""
+
+    def period_steps(self, h: float, rng: np.random.Generator) -> int:
+        """One episode's period in physics steps."""
+        if self.draw == "choice":
+            return int(round(self.periods[int(rng.integers(len(self.periods)))] / h))
+        k_lo, k_hi = max(1, math.ceil(self.low / h - 1e-9)), max(1, math.floor(self.high / h + 1e-9))
+        if self.draw == "uniform":
+            value = rng.uniform(k_lo, k_hi)
+        else:
+            value = math.exp(rng.uniform(math.log(k_lo), math.log(k_hi)))
+        return int(np.clip(round(value), k_lo, k_hi))
+
+    def longest(self) -> float:
+        """The longest period it can draw, seconds."""
+        return max(self.periods) if self.draw == "choice" else self.high
+
+
+def episode_steps(duration: float, h: float, k: int, decisions: int) -> int:
+    """Physics steps of an episode: its duration, or with ``decisions`` > 0 that many periods of k
+    steps but never fewer than cover the duration."""
+    n_steps = max(1, round(duration / h))
+    if decisions <= 0:
+        return n_steps
+    return k * max(decisions, -(-n_steps // k))
+
+
+def _one_period(kind: str, h: float, max_hold: float, rng: np.random.Generator, period: PeriodDraw) -> tuple[int, str]:
+    if kind == "period":
+        k = period.period_steps(h, rng)
+    elif kind == "grid":
+        k = int(rng.choice(grid_periods(h, max_hold)))
+    else:
+        k = max(1, int(round(max_hold / h)))
+    return k, f"{kind}:{k}"
+
+
+def episode_holds(kind: str, duration: float, h: float, max_hold: float, rng: np.random.Generator,
+                  period: PeriodDraw | None = None) -> tuple[np.ndarray, str]:
+    """An episode's hold lengths (physics steps; their sum is its length) and its schedule label."""
+    period = period or PeriodDraw()
+    if kind == "period" or (period.decisions > 0 and kind in WHOLE_PERIODS):
+        k, label = _one_period(kind, h, max_hold, rng, period)
+        n_steps = episode_steps(duration, h, k, period.decisions)
+        return _fit(np.full(-(-n_steps // k), k, dtype=np.int64), n_steps), label
+    return draw_holds(kind, max(1, round(duration / h)), h, max_hold, rng)
+
+
+def period_of(label: str) -> int | None:
+    """The period (physics steps) of an episode whose schedule label names one, else None."""
+    name, _, k = str(label).partition(":")
+    return int(k) if name in WHOLE_PERIODS and k.isdigit() else None

@@ -50,6 +50,9 @@ class ClosedLoopConfig:
     """Evaluation seeds: each gives its own episode layouts and controller randomness."""
     episode_length: Seconds = 2.5
     """Simulated duration of an episode (ours; default: the paper's 100 agent steps of 25 ms)."""
+    decisions: int = 0
+    """Agent steps per episode (ours; 0: --episode-length alone); an episode lasts
+    max(decisions x Δt, --episode-length)."""
     physics_dt: Seconds | None = None
     """Physics step h (ours; default: the models' recording h, else 0.5ms)."""
     paper_steps: int = 100

@@ -20,10 +20,15 @@ def _with_aliases(plan, results: list[dict]) -> list[dict]:
     return out
 
 
+def _length(cfg) -> str:
+    decisions = getattr(cfg, "decisions", 0)
+    return f"max({decisions} decisions, {cfg.episode_length:g} s)" if decisions else f"{cfg.episode_length:g} s"
+
+
 def settings_line(cfg, plan) -> str:
     m = cfg.mppi
     proto = (f"protocol tawm-paper ({cfg.paper_steps} agent steps, success read at the last)" if cfg.protocol == "tawm-paper"
-             else f"protocol ours (h = {format_ms(plan.physics_dt)}, episodes of {cfg.episode_length:g} s)")
+             else f"protocol ours (h = {format_ms(plan.physics_dt)}, episodes of {_length(cfg)})")
     line = f"{proto}; {cfg.episodes} episodes × {len(cfg.seeds)} seed(s) per cell"
     if "mppi" not in cfg.controllers:  # the MPPI settings would describe nothing that ran
         return line + "."

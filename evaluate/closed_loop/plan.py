@@ -97,6 +97,8 @@ def read_model(arg: str) -> ModelEntry:
 def _check_numbers(cfg) -> None:
     if cfg.episodes < 1 or not cfg.seeds or cfg.paper_steps < 1:
         raise UserError("--episodes and --paper-steps must be at least 1 and --seeds must name a seed")
+    if getattr(cfg, "decisions", 0) < 0:
+        raise UserError(f"--decisions must be >= 0 (got {cfg.decisions})")
     if cfg.last_k < 1:
         raise UserError(f"--last-k must be at least 1 (got {cfg.last_k})")
     if cfg.workers < 1 or cfg.threads < 0:
@@ -137,7 +139,7 @@ def _check_grid(cfg, grid: list[float], h: float) -> None:
                 raise UserError(f"paper Δt {format_ms(dt)} must be a positive multiple of 0.01ms (the authors' rounding)")
         else:
             steps_of(dt, h, "control period")
-            if dt > cfg.episode_length + 1e-12:
+            if dt > episode_duration(cfg, dt) + 1e-12:
                 raise UserError(f"control period {format_ms(dt)} is longer than --episode-length {format_ms(cfg.episode_length)}")
 
 
@@ -181,6 +183,12 @@ def _model_specs(m: ModelEntry, cfg, control_dt: float, plan: Plan) -> list[tupl
     return out
 
 
+def episode_duration(cfg, control_dt: float) -> float:
+    """An episode's simulated seconds under protocol ours: --episode-length, or --decisions periods
+    when they last longer."""
+    return max(cfg.episode_length, getattr(cfg, "decisions", 0) * control_dt)
+
+
 def plan_cells(cfg) -> Plan:
     """Every cell of the run, after checking every argument (UserError on bad input)."""
     _check_numbers(cfg)
@@ -203,7 +211,7 @@ def plan_cells(cfg) -> Plan:
             control_dt = 10.0 * dt if cfg.protocol == "tawm-paper" else dt
             for seed in cfg.seeds:
                 base = Cell(ControllerSpec("expert"), task, cfg.protocol, dt, seed, cfg.episodes, h,
-                            cfg.episode_length, cfg.paper_steps, cfg.mppi, device=cfg.device, threads=cfg.threads)
+                            episode_duration(cfg, control_dt), cfg.paper_steps, cfg.mppi, device=cfg.device, threads=cfg.threads)
                 plan.cells += [replace(base, controller=ControllerSpec(k)) for k in ("expert", "random")
                                if k in cfg.controllers]
                 for m in (m for m in models if m.task == task):

@@ -49,6 +49,8 @@ class SelectConfig:
     """Control periods the success is averaged over (the closed-loop targets' 10-50 ms)."""
     episode_length: Seconds = 2.5
     """Simulated duration of an episode."""
+    decisions: int = 0
+    """Agent steps per episode (0: --episode-length alone); an episode lasts max(decisions x Δt, --episode-length)."""
     controller: Literal["policy", "mppi"] = "policy"
     """What is scored: the policy prior alone (fast) or MPPI with the model."""
     mppi: MPPIConfig = field(default_factory=MPPIConfig)
@@ -78,6 +80,7 @@ def select(cfg: SelectConfig) -> dict:
     out = cfg.run / "selection"
     loop = ClosedLoopConfig(models=[f"u{p.stem.split('_')[1]}={p}" for p in checkpoints], dt_grid=cfg.dt_grid,
                             episodes=cfg.episodes, seeds=cfg.seeds, episode_length=cfg.episode_length,
+                            decisions=cfg.decisions,
                             controllers=[cfg.controller], fixed_modes=["direct"], mppi=cfg.mppi, out=out,
                             workers=cfg.workers, threads=cfg.threads, progress=cfg.progress)
     paths = run(loop)

@@ -169,15 +169,21 @@ def plan(profile: Profile, out: Path, data: Path) -> list[Cell]:
         for seed in profile.seeds:
             for v in group:
                 for task in profile.tasks:
-                    if (task, v.store) not in stores:  # the long-hold store, planned just before its first use
-                        long = data / f"{task}-long-holds.zarr"
-                        stores[task, v.store] = Cell(f"collect/{task}/long-holds", "collect",
-                                                     ("--task", task, "--out", str(long), *profile.long_hold_args),
-                                                     runtime=("--resume", "--workers", "1"), out=str(long),
-                                                     facts={"task": task})
-                        cells.append(stores[task, v.store])
-                    cells += _variant_cells(profile, out, v, task, seed, stores[task, v.store])
+                    for name in dict.fromkeys((v.store, v.scored_on or v.store)):
+                        if (task, name) not in stores:  # a further store, planned just before its first use
+                            stores[task, name] = _store_cell(profile, data, task, name)
+                            cells.append(stores[task, name])
+                    cells += _variant_cells(profile, out, v, task, seed, stores[task, v.store],
+                                            stores[task, v.scored_on or v.store])
     return cells
+
+
+def _store_cell(profile: Profile, data: Path, task: str, name: str) -> Cell:
+    if name not in profile.stores:
+        raise ValueError(f"profile {profile.name} names no store {name!r}")
+    path = data / f"{task}-{name}.zarr"
+    return Cell(f"collect/{task}/{name}", "collect", ("--task", task, "--out", str(path), *profile.stores[name]),
+                runtime=("--resume", "--workers", "1"), out=str(path), facts={"task": task})
 
 
 def _baselines(profile: Profile, out: Path, task: str, collect: Cell) -> list[Cell]:
@@ -213,7 +219,8 @@ def _checkpoints(args: tuple[str, ...], common: tuple[str, ...]) -> tuple[int, l
     return final, [u for u in range(cfg.checkpoint_every, final, cfg.checkpoint_every)]
 
 
-def _variant_cells(profile: Profile, out: Path, v: Variant, task: str, seed: int, collect: Cell) -> list[Cell]:
+def _variant_cells(profile: Profile, out: Path, v: Variant, task: str, seed: int, collect: Cell,
+                   scored: Cell) -> list[Cell]:
     store = collect.out
     run_dir = out / "runs" / f"{v.name}-{task}-seed{seed}"
     facts = {"variant": v.name, "role": v.role, "task": task, "seed": seed, "train_dt_ms": v.train_dt_ms}
@@ -239,7 +246,9 @@ def _variant_cells(profile: Profile, out: Path, v: Variant, task: str, seed: int
         deps = (train.name, *value_deps)
     nan = float("nan")  # a chosen checkpoint's update is not known when the cell is planned
     grid = ("--dt-grid", *v.pe_grid) if v.pe_grid else ()
-    cells.append(_prediction(profile, out, v, task, seed, store, train, best, (*profile.pe_args, *grid), "", facts, nan))
+    other = ("--allow-other-store",) if scored is not collect else ()
+    pe_args = (*profile.pe_args, *grid, *other)
+    cells.append(_prediction(profile, out, v, task, seed, scored, train, best, pe_args, "", facts, nan))
     if v.closed_loop:
         keep = profile.paper_protocol_variants
         for protocol, args in profile.closed_loop_args.items():
@@ -247,20 +256,22 @@ def _variant_cells(profile: Profile, out: Path, v: Variant, task: str, seed: int
                 cells.append(_closed_loop(profile, out, v, task, seed, protocol, args, planner, deps, "", facts, nan))
     for update in [*earlier, final] if v.curve else []:  # learning curves: every checkpoint
         ckpt, tag = run_dir / "checkpoints" / checkpoint_name(update), f"/update{update}"
-        cells.append(_prediction(profile, out, v, task, seed, store, train, ckpt, profile.curve_pe_args, tag, facts, update))
+        cells.append(_prediction(profile, out, v, task, seed, scored, train, ckpt, (*profile.curve_pe_args, *other),
+                                 tag, facts, update))
         if v.closed_loop:
             cells.append(_closed_loop(profile, out, v, task, seed, "ours", profile.curve_closed_loop_args,
                                       ("--models", f"{v.name}={ckpt}"), (train.name,), tag, facts, update))
     return cells
 
 
-def _prediction(profile: Profile, out: Path, v: Variant, task: str, seed: int, store: str, train: Cell, ckpt: Path,
+def _prediction(profile: Profile, out: Path, v: Variant, task: str, seed: int, scored: Cell, train: Cell, ckpt: Path,
                 args: tuple[str, ...], tag: str, facts: dict, update: float) -> Cell:
     """Held-out prediction error of one checkpoint (``tag`` empty: the run's answer; else a curve point)."""
     where = out / ("curves/prediction_error" if tag else "prediction_error") / task / f"{v.name}-seed{seed}{tag.replace('/', '-')}"
     return Cell(f"prediction_error/{v.name}/{task}/seed{seed}{tag}", "prediction_error",
-                ("--store", store, "--models", str(ckpt), "--references", *args, "--out", str(where)),
-                runtime=("--device", "{device}"), deps=(train.name,), requires=v.requires, out=str(where),
+                ("--store", scored.out, "--models", str(ckpt), "--references", *args, "--out", str(where)),
+                runtime=("--device", "{device}"), deps=(train.name, *(() if scored.name in train.deps else (scored.name,))),
+                requires=v.requires, out=str(where),
                 facts={**facts, "update": update, "final": not tag})
 
 

@@ -49,9 +49,11 @@ class Variant:
     """Scored at every checkpoint for the learning curves (question 3)."""
     pe_grid: tuple[str, ...] = ()
     """Its own prediction-error grid (default: the profile's)."""
-    store: Literal["main", "long-holds"] = "main"
-    """The store it trains on: the profile's main one, or the long-hold one (Profile.long_hold_args)
-    that the authors' Δt range (control periods up to 500 ms) needs."""
+    store: str = "main"
+    """The store it trains on: the profile's main one, or one of Profile.stores by name."""
+    scored_on: str = ""
+    """The store its prediction error is scored on (default: its training store); another store's
+    test episodes are scored with --allow-other-store."""
     closed_loop_grid: tuple[str, ...] = ()
     """Its own closed-loop grid for protocol ours (default: the profile's)."""
 
@@ -93,9 +95,9 @@ class Profile:
     time_consistency: tuple[str, ...] = ("tawm-euler-discount-per-step", "tawm-euler-integrated-reward")
     """Variants compared with the primary (the default: discount per second, end-of-window reward):
     the authors' per-step discount, and the reward integrated over the held window."""
-    long_hold_args: tuple[str, ...] = ()
-    """Collect arguments (besides --task, --out) of the long-hold store, recorded only when a
-    variant trains on it (tawm_models.presets.check_store names this recipe)."""
+    stores: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    """Further stores by name: collect arguments besides --task and --out, recorded as
+    <task>-<name>.zarr just before the first variant that trains on it."""
     paper_protocol_variants: tuple[str, ...] | None = None
     """Variants evaluated with --protocol tawm-paper too (None: every closed-loop variant)."""
     select_args: tuple[str, ...] = ()
@@ -155,7 +157,7 @@ SMOKE = Profile(
                 "--val-batches", "1", "--min-val-episodes", "1", "--no-every-kind", *_TINY_ARCH),
     variants=_variants(("--mts3.window", "3", "--mts3.sequence-windows", "2", "--mts3.latent-obs-dim", "8",
                         "--batch-size", "4"), ("2.5ms", "5ms"), ("5ms", "25ms", "50ms"), ("5ms", "25ms", "50ms")),
-    long_hold_args=(*LONG_HOLDS, "--episodes", "4"),
+    stores={"long-holds": (*LONG_HOLDS, "--episodes", "4")},
     pe_args=("--dt-grid", "5ms", "25ms", "50ms", "--samples", "8", "--horizon", "2", *_SCORING),
     closed_loop_args={
         "ours": ("--dt-grid", "5ms", "25ms", "50ms", "--episodes", "2", "--episode-length", "0.1s", *_TINY_MPPI),
@@ -196,7 +198,7 @@ DEFAULT = Profile(
     variants=_variants(("--mts3.window", "11", "--mts3.sequence-windows", "8", "--batch-size", "64"),
                        ("2.5ms", "5ms", "10ms", "25ms", "50ms"), _LONG_GRID, ()),
     # 100 as the main store, for the same reason (40 gave 3 validation episodes: every authors run refused).
-    long_hold_args=(*LONG_HOLDS, "--episodes", "100"),
+    stores={"long-holds": (*LONG_HOLDS, "--episodes", "100")},
     pe_args=("--dt-grid", *_GRID, "--samples", "256", *_SCORING),
     closed_loop_args={
         "ours": ("--dt-grid", "5ms", "25ms", "50ms", "--episodes", "20", "--seeds", "2", "--episode-length", "2.5s",
@@ -219,7 +221,7 @@ PAPER = Profile(
     train_args=("--updates", "100000", "--checkpoint-every", "10000", "--batch-size", "256", "--arch.preset", "5"),
     variants=_variants(("--mts3.window", "11", "--mts3.sequence-windows", "8", "--batch-size", "64"),
                        ("2.5ms", "5ms", "10ms", "25ms", "50ms"), _LONG_GRID, _LONG_GRID),
-    long_hold_args=(*LONG_HOLDS, "--episodes", "200"),
+    stores={"long-holds": (*LONG_HOLDS, "--episodes", "200")},
     pe_args=("--dt-grid", *_GRID, "--samples", "1024", *_SCORING),
     closed_loop_args={
         "ours": ("--dt-grid", *_GRID, "--episodes", "10", "--seeds", "2", "--episode-length", "2.5s", *_OFFLINE_MPPI),
@@ -231,7 +233,47 @@ PAPER = Profile(
     select_args=_SELECT,
 )
 
-PROFILES = {p.name: p for p in (SMOKE, DEFAULT, PAPER)}
+PERIODS = ("10ms", "25ms", "50ms", "100ms", "200ms", "300ms", "500ms")
+"""The paper's regime as control periods (docs/design.md §1: 10 × the paper's Δt 1-50 ms) and the 25 ms baseline."""
+PERIOD_STORE = ("--physics-dt", "2.5ms", "--schedule", "period", "--period-draw", "choice", "--periods", *PERIODS,
+                "--decisions", "100", "--episode-length", "2.5s", "--episodes", "200", "--seed", "0")
+"""One control period per episode, a new action at each (the authors' agents' data), 100 decisions
+but at least 2.5 s; the periods of the closed loop's grid, so every one has held-out sequences."""
+FIXED_25MS_STORE = ("--physics-dt", "2.5ms", "--schedule", "fixed", "--max-hold", "25ms", "--decisions", "100",
+                    "--episode-length", "2.5s", "--episodes", "200", "--seed", "0")
+"""What a 25 ms agent collects for itself: the same behaviours, every action held 25 ms."""
+_REGIME_LOOP = ("--decisions", "100", "--episode-length", "2.5s", "--physics-dt", "2.5ms")
+_REGIME_PE = ("--dt-grid", "2.5ms", *PERIODS, "--samples", "256", *_SCORING)
+
+PAPER_REGIME = Profile(
+    name="paper-regime",
+    description="control periods 10-500 ms (the paper's Δt 1-50 ms): the three default tasks, 3 seeds, one period per episode",
+    tasks=tuple(DEFAULT_TASKS),
+    seeds=(0, 1, 2),
+    collect_args=PERIOD_STORE,
+    train_args=("--updates", "3000", "--checkpoint-every", "500", "--batch-size", "256"),
+    variants=(
+        Variant("tawm-euler", ("--model", "tawm", "--arch.integrator", "euler", "--dt.low", "10ms", "--dt.high",
+                               "500ms"), "time-aware", curve=True),
+        Variant("fixed-25ms", ("--model", "fixed", "--dt.fixed", "25ms"), "baseline", 25.0, curve=True),
+        Variant("fixed-100ms", ("--model", "fixed", "--dt.fixed", "100ms"), "baseline", 100.0),
+        Variant("fixed-25ms-own-store", ("--model", "fixed", "--dt.fixed", "25ms"), "baseline", 25.0,
+                store="fixed-25ms", scored_on="main"),
+    ),
+    stores={"fixed-25ms": FIXED_25MS_STORE},
+    pe_args=_REGIME_PE,
+    closed_loop_args={
+        "ours": ("--dt-grid", *PERIODS, "--episodes", "20", "--seeds", "2", *_REGIME_LOOP, *_CPU_MPPI),
+        "tawm-paper": ("--dt-grid", "paper", "--episodes", "10", "--seeds", "2", *_CPU_MPPI),
+    },
+    curve_pe_args=("--dt-grid", "25ms", "100ms", "500ms", "--samples", "256", *_SCORING),
+    curve_closed_loop_args=("--dt-grid", "100ms", "--episodes", "10", "--seeds", "2", *_REGIME_LOOP, *_CPU_MPPI),
+    select_args=("--seeds", "1", "--episodes", "10", "--dt-grid", *PERIODS, "--decisions", "100",
+                 "--episode-length", "2.5s"),
+    reference_dt_ms=25.0,
+)
+
+PROFILES = {p.name: p for p in (SMOKE, DEFAULT, PAPER, PAPER_REGIME)}
 
 
 def get_profile(name: str) -> Profile:

@@ -46,6 +46,11 @@ BAD = [
     (["--policy", "expret"], "unknown --policy"),
     (["--mix", "random=0.5,expert=0.2"], "sum to 1"),
     (["--schedule", "weekly"], "unknown --schedule"),
+    (["--decisions", "100"], "--decisions counts control periods"),
+    (["--schedule", "period", "--period-draw", "choice"], "needs --periods"),
+    (["--schedule", "period", "--period-draw", "choice", "--periods", "10ms", "3.3ms"], "--periods"),
+    (["--schedule", "period", "--min-hold", "60ms", "--max-hold", "50ms"], "--min-hold <= --max-hold"),
+    (["--schedule", "fixed", "--decisions", "-1"], "--decisions must be >= 0"),
 ]
 
 
@@ -119,3 +124,21 @@ def test_dask_scheduler_runs_the_same_episodes(tmp_path, tiny_store):
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
         path = record_store(tmp_path / "d.zarr", length=TINY_LENGTH_S, scheduler=cluster.scheduler_address)
     assert Store(path).digests() == Store(tiny_store).digests()
+
+
+def test_period_store_holds_one_period_per_episode_for_its_decisions(tmp_path):
+    out = tmp_path / "p.zarr"
+    res = run("tawm_data.collect", "--task", "reach-v3", "--episodes", "4", "--workers", "1", "--physics-dt", "2.5ms",
+              "--schedule", "period", "--period-draw", "choice", "--periods", "10ms", "50ms", "--decisions", "30",
+              "--episode-length", "0.5s", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    store = Store(out)
+    hold = store.data("hold")
+    for start, end, label in zip(store.episode_starts(), store.episode_ends, store.meta("schedule"), strict=True):
+        k = {"period:4": 4, "period:20": 20}[str(label)]
+        steps = end - start - 1
+        assert steps == k * max(30, -(-200 // k))  # 30 decisions, but never under 0.5 s (200 steps of 2.5 ms)
+        assert (np.bincount(hold[start:end - 1]) == k).all()  # a new action at every period
+    assert store.attrs["config"]["decisions"] == 30 and store.attrs["config"]["period_draw"] == "choice"
+    listing = run("tawm_data.inspect", str(out), "--dt", "10ms")
+    assert listing.returncode == 0 and "episodes per control-period band" in listing.stdout, listing.stderr

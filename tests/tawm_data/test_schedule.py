@@ -2,10 +2,19 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from tawm_data.errors import UserError
 from tawm_data.resample import sequence_starts
-from tawm_data.schedule import aligned_periods, draw_holds, grid_periods
+from tawm_data.schedule import (
+    PeriodDraw,
+    aligned_periods,
+    draw_holds,
+    episode_holds,
+    grid_periods,
+    period_of,
+)
 
 H = 0.0005
 
@@ -50,3 +59,46 @@ def test_aligned_blocks_use_the_long_periods_and_give_the_long_dt_more_sequences
     for k in (50, 60, 100):  # 25, 30, 50 ms
         assert _spaced_sequences(holds, k) >= 2 * _spaced_sequences(mixed, k)
     assert _spaced_sequences(holds, 2) >= 0.9 * _spaced_sequences(mixed, 2)  # 1 ms keeps its data
+
+
+@settings(max_examples=40, deadline=None)
+@given(kind=st.sampled_from(["mixed", "aligned", "loguniform", "grid", "fixed"]), seed=st.integers(0, 2**31),
+       duration=st.floats(0.01, 3.0))
+def test_episode_holds_leaves_the_older_schedules_as_they_were(kind, seed, duration):
+    """Stores recorded before the period schedule draw the same holds from the same seed."""
+    new, label = episode_holds(kind, duration, H, 0.05, np.random.default_rng(seed))
+    old, old_label = draw_holds(kind, max(1, round(duration / H)), H, 0.05, np.random.default_rng(seed))
+    assert label == old_label and np.array_equal(new, old)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**31), decisions=st.integers(0, 150), draw=st.sampled_from(["loguniform", "uniform"]))
+def test_a_period_episode_is_whole_periods_within_the_range_and_never_shorter_than_its_duration(seed, decisions, draw):
+    h, duration = 0.0025, 2.5
+    period = PeriodDraw(0.01, 0.5, draw, decisions=decisions)
+    holds, label = episode_holds("period", duration, h, 0.5, np.random.default_rng(seed), period)
+    k = period_of(label)
+    assert label.startswith("period:") and 4 <= k <= 200
+    assert holds.sum() >= round(duration / h)
+    if decisions:
+        assert (holds == k).all() and len(holds) == max(decisions, -(-1000 // k))
+    else:
+        assert holds.sum() == 1000 and (holds[:-1] == k).all()
+
+
+def test_period_choice_draws_only_the_listed_periods_and_loguniform_favours_short_ones():
+    rng = np.random.default_rng(0)
+    choice = PeriodDraw(periods=(0.01, 0.1, 0.5), draw="choice")
+    ks = [choice.period_steps(0.0025, rng) for _ in range(300)]
+    assert set(ks) == {4, 40, 200} and min(ks.count(k) for k in (4, 40, 200)) > 70
+    logu = [PeriodDraw(0.01, 0.5).period_steps(0.0025, rng) for _ in range(2000)]
+    below = np.mean(np.array(logu) * 0.0025 < np.sqrt(0.01 * 0.5))  # the log-midpoint, 70.7 ms
+    assert 0.45 < below < 0.55
+    uni = [PeriodDraw(0.01, 0.5, "uniform").period_steps(0.0025, rng) for _ in range(2000)]
+    assert np.mean(np.array(uni) * 0.0025 < 0.255) == pytest.approx(0.5, abs=0.05)
+
+
+def test_fixed_with_decisions_is_that_many_holds_and_other_labels_name_no_period():
+    holds, label = episode_holds("fixed", 0.5, H, 0.025, np.random.default_rng(0), PeriodDraw(decisions=100))
+    assert label == "fixed:50" and (holds == 50).all() and len(holds) == 100
+    assert period_of("aligned") is None and period_of("loguniform") is None and period_of("grid:20") == 20

@@ -106,6 +106,7 @@ def test_bare_numbers_are_refused_in_one_line(tmp_path):
     (dict(episodes=0), "--episodes"),
     (dict(dt_grid=["200ms"]), "longer than --episode-length"),
     (dict(protocol="tawm-paper", dt_grid=["1.234ms"]), "multiple of 0.01ms"),
+    (dict(decisions=-1), "--decisions"),
 ])
 def test_bad_input_is_a_user_error_and_writes_nothing(runs, tmp_path, change, message):
     out = tmp_path / "bad"
@@ -130,3 +131,15 @@ def test_cells_on_a_dask_cluster_give_the_same_episodes(runs, tmp_path):
         remote = run(_config(runs, tmp_path / "dask", scheduler=cluster.scheduler_address, **kw))
     remote = pd.read_parquet(remote["episodes_parquet"])
     assert len(local) == 8 and remote.drop(columns="latency_ms").equals(local.drop(columns="latency_ms"))
+
+
+def test_episodes_in_decisions_last_that_many_periods_but_never_less_than_the_episode_length():
+    from evaluate.closed_loop.plan import plan_cells
+
+    cfg = ClosedLoopConfig(dt_grid=["5ms", "25ms"], controllers=["expert"], episode_length=0.1, decisions=8,
+                           episodes=1, progress=False)
+    lengths = {round(c.dt * 1e3, 6): c.episode_length for c in plan_cells(cfg).cells}
+    assert lengths == {5.0: 0.1, 25.0: pytest.approx(0.2)}  # 8 x 5 ms is under 0.1 s; 8 x 25 ms is not
+    same = plan_cells(ClosedLoopConfig(dt_grid=["5ms"], controllers=["expert"], episode_length=0.1, episodes=1,
+                                       progress=False)).cells[0]
+    assert same.cell_id == next(c for c in plan_cells(cfg).cells if c.dt == 0.005).cell_id  # ids keep their meaning

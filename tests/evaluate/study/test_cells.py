@@ -124,4 +124,17 @@ def test_every_training_run_of_the_committed_profiles_gets_the_split_its_trainer
             Dataset.split(stand_in, train.split_fractions, train.split_seed, every_kind=train.every_kind,
                           min_val=train.min_val_episodes)  # raises the trainer's own one-line error
             checked.add(collect.name)
-        assert any("long-holds" in n for n in checked), profile.name  # the authors' store is among them
+        used = {v.store for v in profile.variants if v.store != "main"}
+        assert {f"collect/{t}/{n}" for t in profile.tasks for n in used} <= checked, profile.name  # further stores too
+
+
+def test_a_variant_scored_on_another_store_reads_its_test_episodes_and_says_so():
+    profile = PROFILES["paper-regime"]
+    cells = {c.name: c for c in plan(profile, Path("out"), Path("data"))}
+    own = cells["prediction_error/fixed-25ms-own-store/lever-pull-v3/seed0"]
+    train = cells["train/fixed-25ms-own-store/lever-pull-v3/seed0"]
+    assert "data/lever-pull-v3-fixed-25ms.zarr" in train.argv and "collect/lever-pull-v3/fixed-25ms" in train.deps
+    assert own.argv[own.argv.index("--store") + 1] == "data/lever-pull-v3.zarr" and "--allow-other-store" in own.argv
+    assert "collect/lever-pull-v3" in own.deps
+    plain = cells["prediction_error/fixed-25ms/lever-pull-v3/seed0"]
+    assert "--allow-other-store" not in plain.argv and plain.deps == ("train/fixed-25ms/lever-pull-v3/seed0",)
