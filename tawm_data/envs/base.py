@@ -5,10 +5,16 @@ Gymnasium seeds in ``reset(seed=s)``: it is ``np.random.default_rng(s)``'s strea
 recorder draws a stored episode's layout from (``Recorder.record(seed)``), so ``reset(seed=s)``
 rebuilds the layout of the store's episode with ``meta/seed`` s, and the closed loop's episode i
 of evaluation seed e is ``reset(seed=episode_seed(e, task, i))`` (``tawm_data.jobs``).
+
+As Gymnasium users expect: observations are float32 (the stores' and exports' dtype: docs/design.md
+§3), ``dt`` is the control period, ``spec.max_episode_steps`` is the episode's length in agent steps,
+``render_mode="rgb_array"`` renders headless with MuJoCo's renderer, and a NaN or infinite action is
+refused in one line.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from typing import Any
 
@@ -17,6 +23,13 @@ import numpy as np
 
 from tawm_data.errors import UserError
 from tawm_data.physics import get_state
+from tawm_data.rendering import (
+    DEFAULT_CAMERA,
+    DEFAULT_SIZE,
+    RENDER_MODES,
+    SceneRenderer,
+    check_render_mode,
+)
 from tawm_data.tasks import MAX_PHYSICS_DT, MIN_PHYSICS_DT, check_task, draw_layout, make_env
 from tawm_data.units import format_ms, parse_time
 
@@ -50,25 +63,73 @@ def frame(env: Any) -> np.ndarray:
 class MetaWorldTaskEnv(gym.Env):
     """A Meta-World v3 task with Meta-World's spaces and seeded layouts; subclasses step it."""
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": RENDER_MODES, "render_fps": 40}
     protocol = ""
     """``"ours"`` (docs/design.md §2-§3) or ``"tawm-paper"`` (the authors' stepping)."""
     control_dt = 0.0
     """Seconds of simulated time per agent step (the Δt a model is given)."""
     physics_dt = 0.0
     """MuJoCo's timestep (s) of the protocol's physics steps."""
+    n_steps = 0
+    """Agent steps per episode (then ``truncated``)."""
     _t0 = 0.0
+    _spec = None
 
-    def __init__(self, task: str, metaworld_env: Any | None = None) -> None:
+    def __init__(self, task: str, metaworld_env: Any | None = None, render_mode: str | None = None,
+                 camera: str = DEFAULT_CAMERA, size: tuple[int, int] = DEFAULT_SIZE) -> None:
         self.task = check_task(task)
+        self.render_mode = check_render_mode(render_mode)
         # A caller that runs many envs one after another (the closed loop) may lend its own
         # Meta-World env of the task: every reset rebuilds the episode from its seed alone.
         self.mw = metaworld_env if metaworld_env is not None else make_env(task)
         # make_env dropped Meta-World's cached goal-hiding space; env.observation_space is still
         # the one cached at construction (goal bounds zero), so take the recomputed one.
-        self.observation_space = self.mw.sawyer_observation_space
+        space = self.mw.sawyer_observation_space
+        self.observation_space = gym.spaces.Box(space.low.astype(np.float32), space.high.astype(np.float32),
+                                                dtype=np.float32)
         self.action_space = self.mw.action_space
         self.layout = np.empty(0)
+        # RecordVideo plays frames at this rate: one frame per agent step is real time.
+        self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / self.control_dt))}
+        self._scene = SceneRenderer(self.mw.model, camera, tuple(size)) if self.render_mode else None
+
+    @property
+    def dt(self) -> float:
+        """Seconds of simulated time per agent step: Gymnasium's MuJoCo envs' name for ``control_dt``."""
+        return self.control_dt
+
+    @property
+    def spec(self) -> Any:
+        """The env spec; ``max_episode_steps`` is the episode's agent steps where ``gymnasium.make`` left it None."""
+        return self._spec
+
+    @spec.setter
+    def spec(self, value: Any) -> None:
+        # gymnasium.make writes max_episode_steps=None here; d3rlpy and Minari read the length from it.
+        if value is not None and value.max_episode_steps is None:
+            value = dataclasses.replace(value, max_episode_steps=self.n_steps)
+        self._spec = value
+
+    def render(self) -> np.ndarray | None:
+        """An RGB frame (height, width, 3, uint8) of the scene now, with ``render_mode="rgb_array"``."""
+        return None if self._scene is None else self._scene.render(self.mw.data)
+
+    def close(self) -> None:
+        if self._scene is not None:
+            self._scene.close()
+
+    def _check_action(self, action: Any) -> np.ndarray:
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (4,):
+            raise UserError(f"action has shape {a.shape}: give 4 numbers (hand velocity xyz, gripper) in [-1, 1]")
+        if not np.isfinite(a).all():
+            raise UserError(f"action {a.tolist()} is not finite: give 4 finite numbers in [-1, 1] "
+                            "(values outside are clipped)")
+        return a
+
+    def _observation(self, obs: np.ndarray) -> np.ndarray:
+        # The stores keep frames as float32: the env's observations are the exports' values exactly.
+        return obs.astype(np.float32)
 
     def _draw_layout(self, seed: int | None) -> None:
         gym.Env.reset(self, seed=seed)  # np_random: np.random.default_rng(seed)'s stream

@@ -20,20 +20,30 @@ from tawm_data import physics
 from tawm_data.envs.base import MetaWorldTaskEnv, check_physics_dt, frame, seconds
 from tawm_data.errors import UserError
 from tawm_data.evaluation import StateEvaluator
+from tawm_data.rendering import DEFAULT_CAMERA, DEFAULT_SIZE
 from tawm_data.tasks import start_episode
 from tawm_data.units import format_ms, steps_of
 
-DEFAULT_DT, DEFAULT_PHYSICS_DT, DEFAULT_DURATION = 0.025, 0.0005, 2.5
-"""Defaults (s): the fixed-Δt baseline's 25 ms (docs/design.md §1), the stores' h, the closed loop's episode."""
+DEFAULT_DT, DEFAULT_PHYSICS_DT, DEFAULT_DURATION = 0.025, 0.0005, 6.25
+"""Defaults (s): the fixed-Δt baseline's 25 ms (docs/design.md §1), and collect's h and episode length,
+so ``gymnasium.make`` at a Δt gives the env that a default store's Minari export at that Δt recovers."""
+
+
+def episode_steps(duration: float, dt: float) -> int:
+    """Agent steps of an episode of ``duration`` seconds at control period ``dt`` (at least one)."""
+    return max(1, int(duration / dt + 1e-9))
 
 
 class TawmEnv(MetaWorldTaskEnv):
-    """``gymnasium.make("tawm/lever-pull-v3", dt=0.025, physics_dt=0.0005)`` (times in seconds)."""
+    """``gymnasium.make("tawm/lever-pull-v3", dt=0.025, physics_dt=0.0005)`` (times in seconds);
+    ``render_mode="rgb_array"`` renders ``camera`` at ``size`` = (height, width) pixels."""
 
     protocol = "ours"
 
     def __init__(self, task: str, dt: float | str = DEFAULT_DT, physics_dt: float | str = DEFAULT_PHYSICS_DT,
-                 duration: float | str = DEFAULT_DURATION, metaworld_env: Any | None = None) -> None:
+                 duration: float | str = DEFAULT_DURATION, metaworld_env: Any | None = None,
+                 render_mode: str | None = None, camera: str = DEFAULT_CAMERA,
+                 size: tuple[int, int] = DEFAULT_SIZE) -> None:
         self.physics_dt = check_physics_dt(physics_dt)
         self.k = steps_of(seconds(dt, "dt"), self.physics_dt, "dt")
         self.control_dt = self.k * self.physics_dt
@@ -41,8 +51,8 @@ class TawmEnv(MetaWorldTaskEnv):
         if self.control_dt > self.duration + 1e-12:
             raise UserError(f"dt = {format_ms(self.control_dt)} is longer than duration = {format_ms(self.duration)}: "
                             "times are in seconds in code (dt=0.025 is 25 ms)")
-        self.n_steps = max(1, int(self.duration / self.control_dt + 1e-9))
-        super().__init__(task, metaworld_env)
+        self.n_steps = episode_steps(self.duration, self.control_dt)
+        super().__init__(task, metaworld_env, render_mode, camera, size)
         self.evaluate = StateEvaluator(self.mw)
         self._state = np.empty(mujoco.mj_stateSize(self.mw.model, physics.STATE_SPEC))
 
@@ -54,11 +64,11 @@ class TawmEnv(MetaWorldTaskEnv):
         self.goal = np.array(env._get_pos_goal(), dtype=np.float64)
         self._prev = frame(env)
         self._steps = 0
-        return np.concatenate([self._prev, self._prev, self.goal]), self._info(False)
+        return self._observation(np.concatenate([self._prev, self._prev, self.goal])), self._info(False)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         env = self.mw
-        a = physics.clip_action(action)
+        a = physics.clip_action(self._check_action(action))
         physics.hold(env, a, self.k, self.physics_dt)
         mujoco.mj_kinematics(env.model, env.data)
         now = frame(env)
@@ -70,4 +80,4 @@ class TawmEnv(MetaWorldTaskEnv):
         reward, success = self.evaluate(state, obs, a)
         physics.set_state(env, state)
         self._steps += 1
-        return obs, reward, False, self._steps >= self.n_steps, self._info(success)
+        return self._observation(obs), reward, False, self._steps >= self.n_steps, self._info(success)

@@ -22,6 +22,7 @@ import numpy as np
 
 from tawm_data.envs.base import MetaWorldTaskEnv, seconds
 from tawm_data.errors import UserError
+from tawm_data.rendering import DEFAULT_CAMERA, DEFAULT_SIZE
 from tawm_data.tasks import NATIVE_PHYSICS_DT, start_episode
 from tawm_data.units import format_ms
 
@@ -45,7 +46,8 @@ class PaperEnv(MetaWorldTaskEnv):
     protocol = "tawm-paper"
 
     def __init__(self, task: str, paper_dt: float | str = NATIVE_PHYSICS_DT, n_steps: int = 100,
-                 metaworld_env: Any | None = None, warmup: int = 0) -> None:
+                 metaworld_env: Any | None = None, warmup: int = 0, render_mode: str | None = None,
+                 camera: str = DEFAULT_CAMERA, size: tuple[int, int] = DEFAULT_SIZE) -> None:
         paper_dt = seconds(paper_dt, "paper_dt")
         if round(paper_dt * 1e6) < 1:
             raise UserError(f"paper_dt = {format_ms(paper_dt)} must be at least 1 µs, e.g. paper_dt=0.0025")
@@ -57,7 +59,7 @@ class PaperEnv(MetaWorldTaskEnv):
         self.remainder, self.pieces = paper_pieces(paper_dt)
         self.control_dt = 10.0 * self.paper_dt  # docs/design.md §1: an agent step is 10·Δt of physics
         self.physics_dt = NATIVE_PHYSICS_DT
-        super().__init__(task, metaworld_env)
+        super().__init__(task, metaworld_env, render_mode, camera, size)
         self.native_calls = 0
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
@@ -71,14 +73,14 @@ class PaperEnv(MetaWorldTaskEnv):
         self._native(np.zeros(4))  # the wrapper's reset step; the agent keeps the reset observation
         # The authors' MTS3 protocol: zero-action steps at the default Δt (2.5 ms, one wrapper
         # step each) fill the model's history before the episode's agent steps.
-        self.warmup_obs, self.warmup_act = [obs], []
+        self.warmup_obs, self.warmup_act = [self._observation(obs)], []
         for _ in range(self.warmup):
             obs = np.asarray(self._wrapper_step(np.zeros(4))[0], dtype=np.float64)
-            self.warmup_obs.append(obs)
+            self.warmup_obs.append(self._observation(obs))
             self.warmup_act.append(np.zeros(4))
         self.native_calls, self._steps = 0, 0
         self._t0 = float(env.data.time)
-        return obs, self._info(False)
+        return self._observation(obs), self._info(False)
 
     def _native(self, action: np.ndarray) -> tuple[np.ndarray, float, dict]:
         with warnings.catch_warnings():
@@ -96,7 +98,7 @@ class PaperEnv(MetaWorldTaskEnv):
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         env = self.mw
-        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        a = np.clip(self._check_action(action), -1.0, 1.0)
         if self.remainder > 0:
             env.model.opt.timestep = self.remainder
             obs, reward, info = self._wrapper_step(a)
@@ -104,5 +106,5 @@ class PaperEnv(MetaWorldTaskEnv):
         for _ in range(self.pieces):
             obs, reward, info = self._wrapper_step(a)
         self._steps += 1
-        return (np.asarray(obs, dtype=np.float64), reward, False, self._steps >= self.n_steps,
+        return (self._observation(np.asarray(obs)), reward, False, self._steps >= self.n_steps,
                 self._info(bool(info["success"])))

@@ -100,7 +100,9 @@ def test_our_protocol_is_k_physics_steps_of_design_semantics(env):
         assert ours.time == pytest.approx((i + 1) * k * h) and truncated == (i + 1 == ours.n_steps)
         assert np.array_equal(obs[18:36], prev[:18])  # the previous frame is Δt earlier
         mujoco.mj_kinematics(ref.model, ref.data)
-        assert np.array_equal(obs[:18], ref._get_curr_obs_combined_no_goal())
+        # float32, as the store keeps the frame (data/frame): the same number bit for bit.
+        assert obs.dtype == np.float32
+        assert np.array_equal(obs[:18], ref._get_curr_obs_combined_no_goal().astype(np.float32))
         assert np.isfinite(reward) and isinstance(info["success"], bool)
 
 
