@@ -82,16 +82,19 @@ def _episodes(ds: Dataset, k: int, starts: np.ndarray, lengths: np.ndarray) -> I
 
 
 def env_spec(ds: Dataset, dt: float) -> Any:
-    """The ``tawm/<task>`` env's spec at this store's h and at Δt, episodes as long as its longest."""
+    """The ``tawm/<task>`` env's spec at this store's h and at Δt, episodes as long as its longest;
+    ``max_episode_steps`` is their length in steps of Δt (d3rlpy's ``get_minari`` needs it)."""
     from dataclasses import replace
 
     import gymnasium as gym
 
     from tawm_data.envs import env_id
+    from tawm_data.envs.ours import episode_steps
 
     duration = float((ds.ends - ds.starts - 1).max()) * ds.physics_dt
     spec = gym.spec(env_id(ds.task))
-    return replace(spec, kwargs={**spec.kwargs, "dt": dt, "physics_dt": ds.physics_dt, "duration": duration})
+    return replace(spec, max_episode_steps=episode_steps(duration, dt),
+                   kwargs={**spec.kwargs, "dt": dt, "physics_dt": ds.physics_dt, "duration": duration})
 
 
 def write_minari(ds: Dataset, ks: list[int], root: Path, min_steps: int, prov: dict[str, Any],
@@ -125,7 +128,9 @@ def write_minari(ds: Dataset, ks: list[int], root: Path, min_steps: int, prov: d
             dataset.storage.update_metadata({"dt": dt, "physics_dt": ds.physics_dt, **describe(shape, "minari"),
                                              "tawm": prov})
             written.append(f"{ident} ({dataset.total_episodes} episodes, {dataset.total_steps} steps)")
-    return "minari datasets: " + "; ".join(written)
+    first = dataset_id(ds.task, ks[0] * ds.physics_dt)
+    return ("minari datasets: " + "; ".join(written) + f"; open one with MINARI_DATASETS_PATH={root} and "
+            f"minari.load_dataset('{first}'), or minari.MinariDataset('{root / first / 'data'}')")
 
 
 def _policy_mix(ds: Dataset) -> str:

@@ -108,7 +108,9 @@ def test_minari_recovered_env_replays_the_exported_episodes(grid_store, tmp_path
     data = minari.load_dataset("mw-lever-pull/dt-2p5ms-v0")
     assert data.storage.metadata["shape"] == "episodes" and "split_on" in data.storage.metadata
     env = data.recover_environment()
-    assert env.unwrapped.control_dt == 0.0025 and env.unwrapped.physics_dt == 0.0005
+    assert env.unwrapped.dt == 0.0025 and env.unwrapped.physics_dt == 0.0005
+    # The spec says how long an episode is (d3rlpy's get_minari needs it): 0.2 s episodes, 80 steps.
+    assert env.spec.max_episode_steps == 80 == data.spec.env_spec.max_episode_steps
     seeds = [m.get("seed") for m in data.storage.get_episode_metadata(range(data.total_episodes))]
     assert data.total_episodes >= 1 and None not in seeds
     for ep, seed in zip(data.iterate_episodes(), seeds, strict=True):
@@ -117,4 +119,6 @@ def test_minari_recovered_env_replays_the_exported_episodes(grid_store, tmp_path
         for a in ep.actions:
             obs, *_ = env.step(a)
             replayed.append(obs)
-        np.testing.assert_array_equal(np.stack(replayed).astype(np.float32), ep.observations)
+        # One dtype in the env and the export: the same numbers, bit for bit.
+        assert np.stack(replayed).dtype == ep.observations.dtype == env.observation_space.dtype
+        np.testing.assert_array_equal(np.stack(replayed), ep.observations)
