@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from tawm_data.resample import Dataset
+from tawm_data.units import format_ms
 
 EPISODE_CUT = "maximal chains of exact dt-steps within one recorded episode (hold boundaries off the dt grid cut them)"
 
@@ -74,11 +75,31 @@ def chain_histogram(steps: np.ndarray) -> dict[str, int]:
 
 def chain_table(ds: Dataset, ks: list[int]) -> pd.DataFrame:
     """Per Δt = k·h: chains, transitions in chains of each length, what an episode-based loader
-    keeps, and the recorded episodes that are whole at Δt (``--shape episodes`` exports those)."""
+    keeps, the recorded episodes that are whole at Δt (``--shape episodes`` exports those) and the
+    transitions in them, also as a percentage of all exact transitions at Δt."""
     rows = []
     for k in ks:
         start, steps = chains(ds, k)
+        whole = whole_episodes(ds, k)[1]
+        total = int(steps.sum())
         rows.append({"dt_ms": round(k * ds.physics_dt * 1000, 6), "chains": len(start),
-                     "transitions": int(steps.sum()), **chain_histogram(steps),
-                     "whole_episodes": len(whole_episodes(ds, k)[0])})
+                     "transitions": total, **chain_histogram(steps),
+                     "whole_episodes": len(whole), "in_whole_episodes": int(whole.sum()),
+                     "whole_pct": round(100.0 * whole.sum() / total, 1) if total else 0.0})
     return pd.DataFrame(rows)
+
+
+def fixed_rate_advice(records: list[dict]) -> list[str]:
+    """One line per Δt of a :func:`chain_table` at which most chains are one step long and no
+    recorded episode is whole: what a fixed-rate agent there learns from and how to record it."""
+    lines = []
+    for r in records:
+        # A fixed 25 ms store's 12.5 ms chains are mostly one step too (off-phase), but it has whole episodes.
+        if r["chains"] and 2 * r["in_chains_1"] > r["chains"] and r["whole_episodes"] == 0:
+            dt = format_ms(r["dt_ms"] / 1000)
+            lines.append(
+                f"at {dt} {100 * r['in_chains_1'] / r['chains']:.0f} % of the {r['chains']:,} chains are one step "
+                f"long and {r['whole_pct']:g} % of the transitions are in whole episodes: for an agent acting every "
+                f"{dt}, record with python -m tawm_data.collect --schedule fixed --max-hold {dt} and export "
+                "--shape episodes (docs/offline-rl.md)")
+    return lines

@@ -38,7 +38,7 @@ from typing import Annotated, Any
 
 import tyro
 
-from tawm_data.chains import EPISODE_CUT, chain_table, chains, whole_episodes
+from tawm_data.chains import EPISODE_CUT, chain_table, chains, fixed_rate_advice, whole_episodes
 from tawm_data.errors import UserError, cli_main
 from tawm_data.export_layout import DEFAULT_SHAPE, SHAPES
 from tawm_data.inspect import CHAINS_HEADER, render_chains
@@ -83,7 +83,7 @@ class ExportConfig:
     """minari/d4rl: drop chains of fewer Δt-steps than this (1 keeps every exact transition)."""
     shape: str = ""
     """minari/d4rl: transitions (d4rl's default: a row per transition), chains (minari's default:
-    every chain an episode), or episodes (only recorded episodes whole at Δt, e.g. --schedule grid)."""
+    every chain an episode), or episodes (only recorded episodes whole at Δt: --schedule fixed or grid)."""
 
 
 def provenance(ds: Dataset) -> dict[str, Any]:
@@ -152,7 +152,7 @@ def check_dts(ds: Dataset, dts: list[float], min_steps: int, shape: str = "chain
             raise UserError(f"no chain of >= {min_steps} exact steps at Δt = {format_ms(dt)}; lower --min-steps")
         if shape == "episodes" and len(whole_episodes(ds, k)[0]) == 0:
             raise UserError(f"no recorded episode is whole at Δt = {format_ms(dt)} (its holds are off the Δt "
-                            "grid): use --shape chains, or record with --schedule grid")
+                            f"grid): use --shape chains, or record with --schedule fixed --max-hold {format_ms(dt)}")
         ks.append(k)
     return ks
 
@@ -209,8 +209,9 @@ def export(cfg: ExportConfig) -> str:
         with staged(out) as tmp:
             summary = write_d4rl(ds, ks, tmp, cfg.min_steps, provenance(ds), shape)
     # What an episode-based loader would keep of each Δt, before the user finds out by loss.
-    chains_now = render_chains(chain_table(ds, ks).to_dict(orient="records"))
-    return f"{CHAINS_HEADER}\n{chains_now}\nwrote {out}: {summary}"
+    records = chain_table(ds, ks).to_dict(orient="records")
+    advice = "".join(f"{line}\n" for line in fixed_rate_advice(records))
+    return f"{CHAINS_HEADER}\n{render_chains(records)}\n{advice}wrote {out}: {summary}"
 
 
 def _import(cfg: ExportConfig) -> str:

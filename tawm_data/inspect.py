@@ -1,9 +1,11 @@
 """``python -m tawm_data.inspect STORE [--json]``: what a store holds, per Δt, and whether it verifies.
 
-Per Δt on a grid (default 0.5, 1, 2.5, 5, 10, 20, 30, 50 ms; values h does not divide are
-skipped) it counts the exact transitions and the exact sequences of ``--length`` observations
-(docs/design.md §5); then the episodes (policy mix, success, hold schedules), h, task, versions, and
-the verdict of :func:`tawm_data.integrity.verify`.
+Per Δt on a grid (default: the hold schedules' grid, 0.5 to 50 ms with the fixed-Δt baseline's
+12.5 and 25 ms; values h does not divide are skipped) it counts the exact transitions and the exact
+sequences of ``--length`` observations (docs/design.md §5), how the transitions fall into chains and
+whole episodes, and, where most chains are one step long, which store to record for a fixed-rate
+agent; then the episodes (policy mix, success, hold schedules), h, task, versions, and the verdict
+of :func:`tawm_data.integrity.verify`. A store that fails it exits with status 1, as ``verify`` does.
 """
 
 from __future__ import annotations
@@ -18,14 +20,15 @@ import numpy as np
 import pandas as pd
 import tyro
 
-from tawm_data.chains import chain_table
+from tawm_data.chains import chain_table, fixed_rate_advice
 from tawm_data.errors import UserError, cli_main
 from tawm_data.integrity import verify
 from tawm_data.resample import Dataset
+from tawm_data.schedule import GRID_MS
 from tawm_data.store import Store
 from tawm_data.units import SecondsList, format_ms
 
-DEFAULT_GRID = [0.0005, 0.001, 0.0025, 0.005, 0.01, 0.02, 0.03, 0.05]
+DEFAULT_GRID = [ms / 1000 for ms in GRID_MS]
 
 
 @dataclass
@@ -108,6 +111,7 @@ def inspect_store(cfg: InspectConfig) -> dict[str, Any]:
         else:
             report["dt"] = dt_table(ds, cfg.dt, cfg.length).to_dict(orient="records")
             report["chains"] = chain_table(ds, [r["k"] for r in report["dt"]]).to_dict(orient="records")
+            report["advice"] = fixed_rate_advice(report["chains"])
     return report
 
 
@@ -134,6 +138,7 @@ def render(report: dict[str, Any]) -> str:
             "dt_ms": "dt [ms]", "transitions": "exact transitions",
             "sequences": f"sequences (L={L} obs, {L - 1} steps)", "episodes": "episodes with sequences"})
         lines += [table.to_string(index=False), "", CHAINS_HEADER, render_chains(report["chains"]), ""]
+        lines += [*report["advice"], ""] if report["advice"] else []
     elif "dt_error" in report:
         lines += [f"no Δt counts: the rows cannot be read ({report['dt_error']})", ""]
     if report["dt_skipped"]:
@@ -148,14 +153,16 @@ def render(report: dict[str, Any]) -> str:
 
 CHAINS_HEADER = ("transitions per chain length L (a chain: consecutive exact Δt-steps in one episode). An "
                  "episode-based loader of a row-per-transition file keeps L-1 of a chain's L\n(export --shape "
-                 "chains or episodes keeps all); whole episodes: chains from reset to end (--shape episodes)")
+                 "chains or episodes keeps all); whole episodes: chains from reset to end (--shape episodes), "
+                 "the transitions in them, and their % of all")
 
 
 def render_chains(records: list[dict[str, Any]]) -> str:
     """The chain-length table of :func:`tawm_data.chains.chain_table`, for people."""
     return pd.DataFrame(records).rename(columns=lambda c: c.replace("in_chains_", "L=").replace(
         "dt_ms", "dt [ms]").replace("episode_loader_keeps", "episode loader keeps").replace(
-        "whole_episodes", "whole episodes")).to_string(index=False)
+        "in_whole_episodes", "in them").replace("whole_episodes", "whole episodes").replace(
+        "whole_pct", "%")).to_string(index=False)
 
 
 @cli_main
@@ -163,6 +170,8 @@ def main() -> None:
     cfg = tyro.cli(InspectConfig)
     report = inspect_store(cfg)
     print(json.dumps(report, indent=2) if cfg.json else render(report))
+    if not report["integrity"]["ok"]:
+        raise SystemExit(1)  # a script sees the verdict, as with python -m tawm_data.verify
 
 
 if __name__ == "__main__":

@@ -55,12 +55,12 @@ def test_table_has_default_grid_and_length(tiny_store: Path, monkeypatch, capsys
     assert "sequences (L=2 obs, 1 steps)" in out
     dt_part = out.split("transitions per chain length")[0]
     table = [line.split() for line in dt_part.splitlines() if line[:8].strip().replace(".", "").isdigit()]
-    assert [float(r[0]) for r in table] == [0.5, 1, 2.5, 5, 10, 20, 30, 50]
+    assert [float(r[0]) for r in table] == [0.5, 1, 2.5, 5, 10, 12.5, 20, 25, 30, 50]  # 25 ms: the fixed-Δt baseline
     assert all(r[2] == r[3] for r in table)  # sequences of 2 observations are transitions
 
 
 def test_chain_lengths_per_dt_add_up_to_the_exact_transitions(tiny_store: Path, monkeypatch, capsys) -> None:
-    from tawm_data.chains import chains
+    from tawm_data.chains import chains, whole_episodes
     from tawm_data.resample import Dataset
 
     code, out, _ = run_cli(monkeypatch, capsys, tiny_store, "--json")
@@ -73,8 +73,36 @@ def test_chain_lengths_per_dt_add_up_to_the_exact_transitions(tiny_store: Path, 
         steps = chains(ds, counts["k"])[1]
         assert chain["in_chains_1"] == int((steps == 1).sum()) and chain["chains"] == len(steps)
         assert chain["episode_loader_keeps"] == counts["transitions"] - chain["chains"]
+        assert chain["in_whole_episodes"] == int(whole_episodes(ds, counts["k"])[1].sum())
+        assert chain["whole_pct"] == round(100 * chain["in_whole_episodes"] / chain["transitions"], 1)
     # At Δt = h every recorded episode is one chain from its reset to its end.
     assert report["chains"][0]["whole_episodes"] == Store(tiny_store).n_episodes
+    assert report["chains"][0]["whole_pct"] == 100.0
+
+
+def test_where_most_chains_are_one_step_it_names_the_fixed_rate_recipe(tiny_store: Path, monkeypatch, capsys) -> None:
+    code, out, _ = run_cli(monkeypatch, capsys, tiny_store, "--json", "--dt", "0.5ms", "25ms")
+    report = json.loads(out)
+    h, at25 = report["chains"]
+    assert 2 * at25["in_chains_1"] > at25["chains"] and h["in_chains_1"] == 0  # the default schedule's 25 ms
+    assert len(report["advice"]) == 1 and "--schedule fixed --max-hold 25ms" in report["advice"][0]
+    assert "--shape episodes" in report["advice"][0]
+    _, text, _ = run_cli(monkeypatch, capsys, tiny_store, "--dt", "25ms")
+    assert report["advice"][0] in text
+
+
+def test_a_fixed_rate_store_is_whole_episodes_at_its_period(tmp_path: Path, monkeypatch, capsys) -> None:
+    from tests.conftest import record_store
+
+    store = record_store(tmp_path / "fixed.zarr", episodes=2, length=0.25, schedule="fixed", max_hold=0.025)
+    capsys.readouterr()  # the recorder's summary
+    code, out, _ = run_cli(monkeypatch, capsys, store, "--json", "--dt", "12.5ms", "25ms")
+    report = json.loads(out)
+    assert code == 0 and report["advice"] == []
+    at12, at25 = report["chains"]
+    assert (at12["whole_episodes"], at25["whole_episodes"], at25["whole_pct"]) == (2, 2, 100.0)
+    # At 12.5 ms the phases off the 25 ms grid are one-step chains: the whole episodes hold the rest.
+    assert at12["in_whole_episodes"] == 2 * 20 and at12["in_chains_1"] == at12["transitions"] - 40
 
 
 def test_corrupted_store_reports_fail(tiny_store: Path, tmp_path: Path, monkeypatch, capsys) -> None:
@@ -83,10 +111,10 @@ def test_corrupted_store_reports_fail(tiny_store: Path, tmp_path: Path, monkeypa
     zarr.open_group(str(bad), mode="r+")["data/reward"][3] = 123.0
     code, out, _ = run_cli(monkeypatch, capsys, bad, "--json")
     report = json.loads(out)
-    assert code == 0 and report["integrity"]["ok"] is False
+    assert code == 1 and report["integrity"]["ok"] is False  # a script sees the verdict
     assert any("data/reward" in p for p in report["integrity"]["problems"])
-    _, text, _ = run_cli(monkeypatch, capsys, bad)
-    assert "integrity FAIL" in text
+    code, text, _ = run_cli(monkeypatch, capsys, bad)
+    assert code == 1 and "integrity FAIL" in text
 
 
 @pytest.mark.parametrize("args, words", [
