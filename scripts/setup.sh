@@ -11,6 +11,7 @@ want=$(sha256sum pyproject.toml | cut -d' ' -f1)
 if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   .venv/bin/python -m pip install -q --upgrade pip
   # torch==2.13.0 is pinned in pyproject.toml: pip takes the CPU wheel from this machine's disk.
-  .venv/bin/python -m pip install -q -e '.[dev,minari,dask]'
+  # d3rlpy, sb3 and video: the offline-RL clients' tests (tests/tawm_data/test_clients.py) run in CI.
+  .venv/bin/python -m pip install -q -e '.[dev,minari,dask,d3rlpy,sb3,video]'
   echo "$want" > "$stamp"
 fi
