@@ -74,7 +74,7 @@ def test_a_store_with_no_episode_gets_a_verdict(tmp_path, tiny_store, monkeypatc
     code, out, err = run_cli(monkeypatch, capsys, verify_main, "verify", path)
     assert code == 1 and "no sha256 manifest" in out and "Traceback" not in err
     code, out, err = run_cli(monkeypatch, capsys, inspect_main, "inspect", path)
-    assert code == 0 and "episodes 0" in out and "integrity FAIL" in out, err
+    assert code == 1 and "episodes 0" in out and "integrity FAIL" in out, err
 
 
 def test_a_damaged_episode_ends_chunk_is_one_line_everywhere(tmp_path, tiny_store, monkeypatch, capsys):
