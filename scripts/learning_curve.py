@@ -25,7 +25,7 @@ class CurveConfig:
 
     runs: tyro.conf.Positional[list[Path]]
     """Run folders of python -m tawm_models.train."""
-    metrics: list[str] = field(default_factory=lambda: ["model_loss", "consistency_rel", "reward_r2"])
+    metrics: list[str] = field(default_factory=lambda: ["model_loss", "consistency_vs_spread", "reward_r2"])
     """Validation metrics to show."""
 
 

@@ -279,15 +279,19 @@ class TDMPC2Learner:
         return out
 
     def _scores(self, losses: dict, reward: torch.Tensor) -> dict[str, float]:
-        """Collapse-proof scores: the consistency error relative to the targets' own spread
-        (1 = no better than predicting their batch mean; a collapsed latent cannot game it) and
-        the R² of the predicted reward (0 = no better than the mean reward)."""
+        """Collapse-proof scores: the consistency error relative to the targets' spread over the
+        batch (``consistency_vs_spread``: 1 = no better than their batch mean) and to each step's own
+        change of the encoded latent (``consistency_vs_step``: 1 = no better than standing still),
+        and the R² of the predicted reward (0 = no better than the mean reward)."""
         target, pred = losses["_next_z"], losses["_zs"][1:]
+        error = (pred - target).square().mean()
         spread = (target - target.mean(dim=1, keepdim=True)).square().mean()
-        rel = (pred - target).square().mean() / spread.clamp_min(1e-12)
+        before = torch.cat([losses["_zs"][:1], target[:-1]])  # the encoded latent each step starts from
+        change = (target - before).square().mean()
         r_hat = self.model.two_hot.decode(losses["_reward_logits"])
         r2 = 1.0 - (r_hat - reward).square().mean() / (reward - reward.mean()).square().mean().clamp_min(1e-12)
-        return {"consistency_rel": float(rel), "reward_r2": float(r2)}
+        return {"consistency_vs_spread": float(error / spread.clamp_min(1e-12)),
+                "consistency_vs_step": float(error / change.clamp_min(1e-12)), "reward_r2": float(r2)}
 
     def state_dict(self) -> dict:
         """With --learner.pi-ema the model's prior is the average (what evaluations load) and

@@ -9,9 +9,11 @@ fields set at once, each to what a reference runs.
   ``common/world_model.py``, ``common/math.py``): the 5 M model, Euler, τ = log10 Δt + 5 and the
   raw Δt input, both computed from the paper's Δt (MuJoCo's timestep = control period / 10),
   z' = z + τ·d without renormalisation, one Δt per episode drawn log-uniformly with the upper
-  end raised 20 → 30 → 50 ms (paper Δt) at 100k and 200k steps, i.e. control periods from 10 ms
-  to 200 → 300 → 500 ms, and their entropy term. Such a store needs exact sequences up to 500 ms
-  (:func:`check_store`).
+  end raised 20 → 30 → 50 ms (paper Δt), i.e. control periods from 10 ms to 200 → 300 → 500 ms,
+  and their entropy term. The raise comes at ``--dt.curriculum-updates`` (default their 100k and
+  200k of 1.5M steps; a shorter run scales them). Their learner has no behaviour cloning:
+  ``--learner.bc-coef 0`` runs it as their code does. Such a store needs exact sequences up to
+  500 ms (:func:`check_store`).
 - ``paper``: ``authors`` with the paper's RK4 (Eq. 4, ``rk4-paper``), as the text says RK4 was used.
 
 A field a configuration sets may be left out or given the configuration's value on the command
@@ -32,7 +34,7 @@ _AUTHORS: dict[str, Any] = {
     "model": "tawm", **_FIVE_M, "arch.integrator": "euler", "arch.tau": "log10", "arch.dt_input": "raw",
     "arch.dt_unit": "paper", "arch.latent_norm": "authors", "arch.reward_input": "latent-action",
     "dt.sampler": "curriculum", "dt.low": 0.01, "dt.high": 0.5, "dt.curriculum_high": [0.2, 0.3],
-    "dt.curriculum_updates": [100_000, 200_000], "dt.per": "episode",
+    "dt.per": "episode",
     "learner.entropy": "authors", "learner.discount_per": "step", "learner.reward": "end",
     "learner.consistency_coef": 20.0, "learner.consistency_dt_power": 0.0, "learner.frame_coef": 0.0,
 }

@@ -90,6 +90,9 @@ class PredictionErrorConfig:
     default: q and -q are one rotation, and Meta-World's frame flips the sign of some objects' as
     they turn, lever-pull's lever 80 times in 100 episodes, which a signed error charges as a jump
     of about 2|q|), or signed, Meta-World's numbers as they stand."""
+    offset_removed: bool = False
+    """Also score frames with each dimension's mean error over the scored sequences removed
+    (frame_rmse_offset_removed): what a prediction gets right apart from a constant offset."""
     seed: int = 0
     """Seed of the sequence sampling and the bootstrap."""
     allow_other_store: bool = False
@@ -125,7 +128,7 @@ def _row(base: dict, horizon: int, metric: str, group: str, se: np.ndarray, epis
 
 def score(pred: Predictor, ds: Dataset, start: np.ndarray, k: int, horizon: int, scale: np.ndarray,
           seed: int, mode: str = "", note: str = "", horizons: set[int] | None = None,
-          quaternion_error: str = "up-to-sign") -> list[dict]:
+          quaternion_error: str = "up-to-sign", offset_removed: bool = False) -> list[dict]:
     """Tidy rows for one predictor at one Δt, at ``horizons`` (default: every step 0..horizon)."""
     roll = pred.rollout(ds, start, k, horizon)
     rows_idx = sequence_rows(start, k, horizon)
@@ -145,6 +148,9 @@ def score(pred: Predictor, ds: Dataset, start: np.ndarray, k: int, horizon: int,
                 t = nearer_sign(p, t, scale)
             for group, se in squared_errors(p, t, scale).items():
                 out.append(_row(base, m, metric, group, se, episode, seed))
+            if offset_removed and metric == "frame_rmse":  # a shifted latent's readout errs by one offset
+                for group, se in squared_errors(p - (p - t).mean(axis=0, keepdims=True), t, scale).items():
+                    out.append(_row(base, m, "frame_rmse_offset_removed", group, se, episode, seed))
         if m == 0:
             continue
         if roll.reward is not None:
@@ -254,13 +260,13 @@ def evaluate(cfg: PredictionErrorConfig) -> pd.DataFrame:
                             f"{', '.join(m.name for m in need)} needs before it: drop {format_ms(dt)} from --dt-grid")
         for pred in refs:
             rows += score(pred, ds, start, k, horizon, scale, cfg.seed, horizons=keep,
-                          quaternion_error=cfg.quaternion_error)
+                          quaternion_error=cfg.quaternion_error, offset_removed=cfg.offset_removed)
         for model in models:
             for mode, note in model.modes(k):
                 model.mode = mode
                 rows += score(model, ds, start, k, horizon, scale, cfg.seed, mode,
                               "; ".join(n for n in (note, model.store_note) if n), horizons=keep,
-                              quaternion_error=cfg.quaternion_error)
+                              quaternion_error=cfg.quaternion_error, offset_removed=cfg.offset_removed)
     df = pd.DataFrame(rows, columns=COLUMNS)
     df = pd.concat([df, skill_rows(df)], ignore_index=True)
     df.attrs["other_store"] = {m.name: m.store_note for m in models if m.store_note}

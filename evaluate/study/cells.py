@@ -167,8 +167,11 @@ def plan(profile: Profile, out: Path, data: Path) -> list[Cell]:
     rest = [v for v in profile.variants if v.name not in profile.first]
     for group in (first, rest):
         for seed in profile.seeds:
-            for v in group:
+            for v in (v for v in group if seed in (v.seeds or profile.seeds)):
                 for task in profile.tasks:
+                    if v.model_from:  # plans with another variant's run: closed loops only
+                        cells += _reused_model_cells(profile, out, v, task, seed)
+                        continue
                     for name in dict.fromkeys((v.store, v.scored_on or v.store)):
                         if (task, name) not in stores:  # a further store, planned just before its first use
                             stores[task, name] = _store_cell(profile, data, task, name)
@@ -264,6 +267,19 @@ def _variant_cells(profile: Profile, out: Path, v: Variant, task: str, seed: int
     return cells
 
 
+def _reused_model_cells(profile: Profile, out: Path, v: Variant, task: str, seed: int) -> list[Cell]:
+    source = next((x for x in profile.variants if x.name == v.model_from), None)
+    if source is None:
+        raise ValueError(f"variant {v.name} plans with {v.model_from!r}, which profile {profile.name} lacks")
+    chosen, deps = _controller(profile, out, source, task, seed, checkpoints(profile, source)[0])
+    facts = {"variant": v.name, "role": v.role, "task": task, "seed": seed, "train_dt_ms": source.train_dt_ms}
+    keep = profile.paper_protocol_variants
+    return [_closed_loop(profile, out, v, task, seed, protocol, args, ("--models", f"{v.name}={chosen}"), deps, "",
+                         facts, float("nan"))
+            for protocol, args in profile.closed_loop_args.items()
+            if protocol == "ours" or keep is None or v.name in keep]
+
+
 def _prediction(profile: Profile, out: Path, v: Variant, task: str, seed: int, scored: Cell, train: Cell, ckpt: Path,
                 args: tuple[str, ...], tag: str, facts: dict, update: float) -> Cell:
     """Held-out prediction error of one checkpoint (``tag`` empty: the run's answer; else a curve point)."""
@@ -280,6 +296,8 @@ def _closed_loop(profile: Profile, out: Path, v: Variant, task: str, seed: int, 
     """MPPI in the closed loop with ``models`` (``tag`` empty: the run's answer; else a curve point)."""
     if protocol == "ours" and v.closed_loop_grid and not tag:
         args = (*args, "--dt-grid", *v.closed_loop_grid)
+    if not tag:
+        args = (*args, *(v.ours_args if protocol == "ours" else v.paper_args))
     where = out / ("curves/closed_loop" if tag else "closed_loop") / protocol / task / f"{v.name}-seed{seed}{tag.replace('/', '-')}"
     return Cell(f"closed_loop/{protocol}/{v.name}/{task}/seed{seed}{tag}", "closed_loop",
                 (*models, "--tasks", task, "--protocol", protocol, "--controllers", "mppi", *args, "--out", str(where)),

@@ -56,6 +56,14 @@ class Variant:
     test episodes are scored with --allow-other-store."""
     closed_loop_grid: tuple[str, ...] = ()
     """Its own closed-loop grid for protocol ours (default: the profile's)."""
+    ours_args: tuple[str, ...] = ()
+    """Closed-loop arguments appended to the profile's for protocol ours (later values win)."""
+    paper_args: tuple[str, ...] = ()
+    """Closed-loop arguments appended to the profile's for protocol tawm-paper."""
+    model_from: str = ""
+    """Another variant whose trained run (and selected checkpoint) this one plans with: closed loops only."""
+    seeds: tuple[int, ...] = ()
+    """Its training seeds (default: the profile's)."""
 
 
 @dataclass(frozen=True)
@@ -243,7 +251,17 @@ FIXED_25MS_STORE = ("--physics-dt", "2.5ms", "--schedule", "fixed", "--max-hold"
                     "--episode-length", "2.5s", "--episodes", "200", "--seed", "0")
 """What a 25 ms agent collects for itself: the same behaviours, every action held 25 ms."""
 _REGIME_LOOP = ("--decisions", "100", "--episode-length", "2.5s", "--physics-dt", "2.5ms")
-_REGIME_PE = ("--dt-grid", "2.5ms", *PERIODS, "--samples", "256", *_SCORING)
+_REGIME_PE = ("--dt-grid", "2.5ms", *PERIODS, "--samples", "256", *_SCORING, "--offset-removed")
+
+_TDMPC2_PLANNER = ("--mppi.iterations", "6", "--mppi.num-samples", "512", "--mppi.num-elites", "64",
+                   "--mppi.num-pi-trajs", "24", "--mppi.prior-coef", "0", "--mppi.no-prior-mean-traj")
+"""TD-MPC2's planner as the authors' config runs it: 12x our CPU budget, no offline terms."""
+_TDMPC2_OURS = (*_TDMPC2_PLANNER, "--dt-grid", "25ms", "100ms", "200ms", "500ms", "--episodes", "10")
+_TDMPC2_PAPER = (*_TDMPC2_PLANNER, "--dt-grid", "2.5ms", "10ms", "20ms", "50ms", "--episodes", "10")
+_AUTHORS_CODE = ("--config", "authors", "--learner.bc-coef", "0", "--dt.curriculum-updates", "200", "400")
+"""edm-wang/TAWM as its code runs: no behaviour cloning, the curriculum's raises at their 100k and
+200k of 1.5M updates scaled to 3 000, so it reaches 500 ms before it is scored there."""
+_EULER_REGIME = ("--model", "tawm", "--arch.integrator", "euler", "--dt.low", "10ms", "--dt.high", "500ms")
 
 PAPER_REGIME = Profile(
     name="paper-regime",
@@ -253,24 +271,38 @@ PAPER_REGIME = Profile(
     collect_args=PERIOD_STORE,
     train_args=("--updates", "3000", "--checkpoint-every", "500", "--batch-size", "256"),
     variants=(
-        Variant("tawm-euler", ("--model", "tawm", "--arch.integrator", "euler", "--dt.low", "10ms", "--dt.high",
-                               "500ms"), "time-aware", curve=True),
+        Variant("tawm-euler", _EULER_REGIME, "time-aware", curve=True),
         Variant("fixed-25ms", ("--model", "fixed", "--dt.fixed", "25ms"), "baseline", 25.0, curve=True),
         Variant("fixed-100ms", ("--model", "fixed", "--dt.fixed", "100ms"), "baseline", 100.0),
         Variant("fixed-25ms-own-store", ("--model", "fixed", "--dt.fixed", "25ms"), "baseline", 25.0,
                 store="fixed-25ms", scored_on="main"),
+        # The authors' configuration as their code runs it, then one change at a time (seed 0).
+        Variant("tawm-authors-code", _AUTHORS_CODE, "time-aware", ours_args=_TDMPC2_OURS, paper_args=_TDMPC2_PAPER,
+                seeds=(0,)),
+        Variant("tawm-authors-code-our-planner", (), "time-aware", model_from="tawm-authors-code", seeds=(0,)),
+        Variant("tawm-authors-code-bc", ("--config", "authors", "--dt.curriculum-updates", "200", "400"),
+                "time-aware", seeds=(0,)),
+        Variant("tawm-authors-code-long-holds", _AUTHORS_CODE, "time-aware", store="long-holds", scored_on="main",
+                seeds=(0,)),
+        Variant("tawm-euler-authors-dynamics", (*_EULER_REGIME, "--arch.tau", "log10", "--arch.latent-norm", "authors",
+                                                "--arch.dt-input", "raw", "--arch.dt-unit", "paper"),
+                "time-aware", seeds=(0,)),
+        Variant("tawm-euler-tdmpc2-planner", (), "time-aware", model_from="tawm-euler", ours_args=_TDMPC2_OURS,
+                seeds=(0,)),
     ),
-    stores={"fixed-25ms": FIXED_25MS_STORE},
+    stores={"fixed-25ms": FIXED_25MS_STORE, "long-holds": (*LONG_HOLDS, "--episodes", "200")},
     pe_args=_REGIME_PE,
     closed_loop_args={
         "ours": ("--dt-grid", *PERIODS, "--episodes", "20", "--seeds", "2", *_REGIME_LOOP, *_CPU_MPPI),
         "tawm-paper": ("--dt-grid", "paper", "--episodes", "10", "--seeds", "2", *_CPU_MPPI),
     },
-    curve_pe_args=("--dt-grid", "25ms", "100ms", "500ms", "--samples", "256", *_SCORING),
+    curve_pe_args=("--dt-grid", "25ms", "100ms", "500ms", "--samples", "256", *_SCORING, "--offset-removed"),
     curve_closed_loop_args=("--dt-grid", "100ms", "--episodes", "10", "--seeds", "2", *_REGIME_LOOP, *_CPU_MPPI),
+    paper_protocol_variants=("tawm-euler", "fixed-25ms", "fixed-100ms", "fixed-25ms-own-store", "tawm-authors-code"),
     select_args=("--seeds", "1", "--episodes", "10", "--dt-grid", *PERIODS, "--decisions", "100",
                  "--episode-length", "2.5s"),
-    reference_dt_ms=25.0,
+    authors="tawm-authors-code",
+    time_consistency=(),
 )
 
 PROFILES = {p.name: p for p in (SMOKE, DEFAULT, PAPER, PAPER_REGIME)}

@@ -65,7 +65,7 @@ def test_evaluate_trains_nothing_and_is_a_function_of_weights():
     a, b = learner.evaluate(_batch(5, dt=_mixed())), learner.evaluate(_batch(5, dt=_mixed()))
     assert a == b
     assert all(torch.equal(v, learner.model.state_dict()[k]) for k, v in state.items())
-    assert {"consistency_t1", "consistency_t3", "consistency_rel", "reward_r2", "bc"} <= a.keys() and a["bc"] > 0
+    assert {"consistency_t1", "consistency_t3", "consistency_vs_spread", "reward_r2", "bc"} <= a.keys() and a["bc"] > 0
 
 
 def test_fixed_learner_refuses_a_batch_at_another_dt():
@@ -147,3 +147,13 @@ def test_consistency_dt_power_weights_each_sample_by_inverse_dt_with_mean_one():
     torch.testing.assert_close(learner._consistency(pred, target, None), plain)
     # The 1 ms sample carries 2500x the weight of the 50 ms one.
     assert not torch.allclose(learner._consistency(pred, target, dt), plain)
+
+
+def test_consistency_vs_step_is_one_for_dynamics_that_stand_still():
+    """Relative to each step's own change of the encoded latent: a model whose latent never moves
+    scores exactly 1 on one-step sequences, whatever the batch's spread."""
+    learner = _learner(horizon=1)
+    learner.model.dynamics = lambda z, a, dt: z
+    scores = learner.evaluate(_batch(3, H=1, dt=_mixed()))
+    assert scores["consistency_vs_step"] == pytest.approx(1.0, rel=1e-5)
+    assert scores["consistency_vs_spread"] != pytest.approx(1.0, rel=1e-3)

@@ -166,7 +166,7 @@ def test_curriculum_raises_the_upper_end_at_its_milestones(tiny_store, tmp_path)
 
 # -- evidence of learning ---------------------------------------------------------------------
 # Measured (300 updates, batch 64, widths 128/64, seeds 0-2, small_store, held-out episode):
-# consistency x0.018-0.047 of its initial value, consistency_rel 0.03-0.08 (untrained 9-17),
+# consistency x0.018-0.047 of its initial value, consistency_vs_spread 0.03-0.08 (untrained 9-17),
 # reward CE x0.41-0.53, reward R² 0.58-0.65 (untrained about -1.1). Controls: lr = 0 leaves every
 # loss unchanged; with rewards shuffled across the batch reward CE still falls (to x0.45, the
 # marginal) but R² stays at -0.08 to -0.02, so the R² threshold is one only real learning passes.
@@ -185,7 +185,7 @@ def _learn(store: Path, out: Path, **kw) -> tuple[dict, dict]:
 
 
 def _learned(first: dict, last: dict) -> bool:
-    return (last["consistency"] <= 0.15 * first["consistency"] and last["consistency_rel"] <= 0.2
+    return (last["consistency"] <= 0.15 * first["consistency"] and last["consistency_vs_spread"] <= 0.2
             and last["reward"] <= 0.75 * first["reward"] and last["reward_r2"] >= 0.4)
 
 

@@ -60,6 +60,28 @@ def test_truth_scores_zero_and_hold_does_not(ds):
     assert moved.sort_values("horizon").value.is_monotonic_increasing
 
 
+class Shifted(Truth):
+    """The truth moved by one known offset per horizon step, as a uniformly shifted latent reads out."""
+
+    name = "shifted"
+
+    def rollout(self, ds, start, k, horizon):
+        roll = super().rollout(ds, start, k, horizon)
+        return Rollout(roll.frames + 0.1 * np.arange(horizon + 1)[:, None, None])
+
+
+def test_a_known_offset_counts_in_the_frame_error_and_not_once_removed(ds):
+    k, horizon = 10, 3
+    start, scale = _starts(ds, k, horizon), frame_scale(ds.frame)
+    rows = pd.DataFrame(score(Shifted(), ds, start, k, horizon, scale, seed=0, offset_removed=True))
+    late = rows[(rows.horizon == 3) & (rows.group == "overall")].set_index("metric").value
+    assert late["frame_rmse"] > 0.1 and late["frame_rmse_offset_removed"] < 1e-6
+    hold = pd.DataFrame(score(Hold(), ds, start, k, horizon, scale, seed=0, offset_removed=True))
+    moved = hold[(hold.horizon == 3) & (hold.group == "overall")].set_index("metric").value
+    assert 0 < moved["frame_rmse_offset_removed"] <= moved["frame_rmse"]  # what varies is still an error
+    assert "frame_rmse_offset_removed" not in set(pd.DataFrame(score(Hold(), ds, start, k, horizon, scale, seed=0)).metric)
+
+
 class OneEpisode:
     """A store-like single episode of the given frames (what the references read)."""
 

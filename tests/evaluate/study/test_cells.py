@@ -28,7 +28,20 @@ def test_every_profile_plans_unique_cells_after_their_dependencies():
             assert set(c.deps) <= seen, (profile.name, c.name)
             seen.add(c.name)
         trains = [c for c in cells if c.stage == "train"]
-        assert len(trains) == len(profile.tasks) * len(profile.seeds) * len(profile.variants)
+        runs = sum(len(v.seeds or profile.seeds) for v in profile.variants if not v.model_from)
+        assert len(trains) == len(profile.tasks) * runs
+
+
+def test_a_variant_that_plans_with_another_ones_model_only_adds_closed_loops_with_its_own_planner():
+    profile = PROFILES["paper-regime"]
+    cells = plan(profile, Path("out"), Path("data"))
+    reuse = [c for c in cells if c.facts.get("variant") == "tawm-euler-tdmpc2-planner"]
+    assert reuse and {c.stage for c in reuse} == {"closed_loop"} and {c.facts["seed"] for c in reuse} == {0}
+    first = next(c for c in reuse if c.facts["task"] == "lever-pull-v3")
+    assert "out/runs/tawm-euler-lever-pull-v3-seed0/checkpoints/best_closed_loop.pt" in first.argv[1]
+    assert first.deps == ("train/tawm-euler/lever-pull-v3/seed0", "select/tawm-euler/lever-pull-v3/seed0")
+    argv = list(first.argv)
+    assert argv[len(argv) - argv[::-1].index("--mppi.num-samples")] == "512"  # its planner's value comes last
 
 
 def test_a_profile_edit_changes_exactly_the_cells_it_touches():
