@@ -64,6 +64,8 @@ class Variant:
     """Another variant whose trained run (and selected checkpoint) this one plans with: closed loops only."""
     seeds: tuple[int, ...] = ()
     """Its training seeds (default: the profile's)."""
+    subset_of: str = ""
+    """The variant it repeats on fewer training episodes (--train-episodes): a point of question 3's curve over store size."""
 
 
 @dataclass(frozen=True)
@@ -263,6 +265,19 @@ _AUTHORS_CODE = ("--config", "authors", "--learner.bc-coef", "0", "--dt.curricul
 200k of 1.5M updates scaled to 3 000, so it reaches 500 ms before it is scored there."""
 _EULER_REGIME = ("--model", "tawm", "--arch.integrator", "euler", "--dt.low", "10ms", "--dt.high", "500ms")
 
+_SIZES = (19, 38, 75)
+"""Training episodes of question 3's curve over store size: an eighth, a quarter and half of the
+paper-regime store's 150 (its full size is the variant itself)."""
+_SIZE_LOOP = ("--dt-grid", "25ms", "100ms", "200ms")
+
+
+def _store_sizes(*variants: tuple) -> tuple[Variant, ...]:
+    """Each variant again on fewer training episodes (same validation and test episodes)."""
+    return tuple(Variant(f"{name}-{n}ep", (*args, "--train-episodes", str(n)), role, dt, ours_args=_SIZE_LOOP,
+                         subset_of=name)
+                 for n in _SIZES for name, args, role, dt in variants)
+
+
 PAPER_REGIME = Profile(
     name="paper-regime",
     description="control periods 10-500 ms (the paper's Δt 1-50 ms): the three default tasks, 3 seeds, one period per episode",
@@ -289,6 +304,8 @@ PAPER_REGIME = Profile(
                 "time-aware", seeds=(0,)),
         Variant("tawm-euler-tdmpc2-planner", (), "time-aware", model_from="tawm-euler", ours_args=_TDMPC2_OURS,
                 seeds=(0,)),
+        *_store_sizes(("tawm-euler", _EULER_REGIME, "time-aware", None), ("fixed-25ms", ("--model", "fixed", "--dt.fixed",
+                                                                                        "25ms"), "baseline", 25.0)),
     ),
     stores={"fixed-25ms": FIXED_25MS_STORE, "long-holds": (*LONG_HOLDS, "--episodes", "200")},
     pe_args=_REGIME_PE,
