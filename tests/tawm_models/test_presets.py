@@ -17,7 +17,7 @@ from tests.conftest import TINY_SPLIT, TINY_SPLIT_ARGS, run_cli
 from tests.tawm_models.wm_helpers import TINY, one_thread  # noqa: F401
 
 pytestmark = pytest.mark.usefixtures("one_thread")
-README = Path(__file__).resolve().parents[2] / "README.md"
+README = Path(__file__).resolve().parents[2] / "docs" / "training.md"
 
 
 def test_every_configuration_sets_existing_fields_and_default_sets_nothing():
