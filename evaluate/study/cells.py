@@ -28,7 +28,7 @@ STUDY_VERSION = 5
 trainer's default consistency loss changed, weight 20 -> 1000 per unit of time, which a training
 cell's command line does not show; 4: the trainer's default adds the frame loss,
 --learner.frame-coef 0.1, likewise unseen in the command line; 5: its default weight 0.1 -> 1)."""
-STAGES = ("collect", "train", "prediction_error", "select", "closed_loop")
+STAGES = ("collect", "spectral", "train", "prediction_error", "select", "closed_loop")
 
 
 @dataclass(frozen=True)
@@ -71,6 +71,8 @@ def marker_file(name: str) -> str:
 def config_class(stage: str):
     if stage == "collect":
         from tawm_data.collect import CollectConfig as cls
+    elif stage == "spectral":
+        from evaluate.spectral.config import SpectralConfig as cls
     elif stage == "train":
         from tawm_models.config import TrainConfig as cls
     elif stage == "prediction_error":
@@ -106,6 +108,10 @@ def _call(stage: str, cfg) -> None:
         from tawm_data.collect import collect
 
         collect(cfg)
+    elif stage == "spectral":
+        from evaluate.spectral.cli import run
+
+        run(cfg)
     elif stage == "train":
         from tawm_models.train import train
 
@@ -198,6 +204,11 @@ def _baselines(profile: Profile, out: Path, task: str, collect: Cell) -> list[Ce
     cells = [Cell(f"prediction_error/references/{task}", "prediction_error",
                   ("--store", collect.out, *profile.pe_args, *split, "--out", str(pe_out)), deps=(collect.name,),
                   out=str(pe_out), facts={"task": task, "variant": "references", "role": "reference"})]
+    if profile.spectral_args:  # how fast the store's dynamics are: the Δt_max the spectrum recommends
+        spec_out = out / "spectral" / task
+        cells.append(Cell(f"spectral/{task}", "spectral", ("--store", collect.out, *profile.spectral_args,
+                                                           "--out", str(spec_out)),
+                          deps=(collect.name,), out=str(spec_out), facts={"task": task, "role": "reference"}))
     for protocol, args in profile.closed_loop_args.items():
         cl_out = out / "closed_loop" / protocol / task / "references"
         cells.append(Cell(f"closed_loop/{protocol}/references/{task}", "closed_loop",

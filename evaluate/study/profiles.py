@@ -114,6 +114,9 @@ class Profile:
     """Arguments of python -m evaluate.closed_loop.select (besides --run): each TD-MPC2-style run's
     controller checkpoint is chosen on validation seeds and the closed loop plans with it (MTS3
     with its value run's). Empty: the closed loop uses the final checkpoint."""
+    spectral_args: tuple[str, ...] = ()
+    """Arguments of python -m evaluate.spectral (besides --store, --out) run on each task's main
+    store; empty: no spectral cells."""
     cost: str = field(default="", compare=False)
     """Measured or estimated cost on the development machine (README)."""
 
@@ -176,6 +179,7 @@ SMOKE = Profile(
     curve_pe_args=("--dt-grid", "25ms", "--samples", "8", "--horizon", "1", *_SCORING),
     curve_closed_loop_args=("--dt-grid", "25ms", "--episodes", "2", "--episode-length", "0.1s", *_TINY_MPPI),
     select_args=("--episodes", "1", "--dt-grid", "25ms", "--episode-length", "0.1s"),
+    spectral_args=("--dt-grid", "5ms", "25ms", "--bootstrap", "10", "--segment", "0.5s", "--no-figures"),
 )
 
 _GRID = ("1ms", "2.5ms", "5ms", "10ms", "20ms", "25ms", "30ms", "50ms")
@@ -320,6 +324,7 @@ PAPER_REGIME = Profile(
                  "--episode-length", "2.5s"),
     authors="tawm-authors-code",
     time_consistency=(),
+    spectral_args=("--dt-grid", "2.5ms", *PERIODS, "--no-figures"),
 )
 
 PROFILES = {p.name: p for p in (SMOKE, DEFAULT, PAPER, PAPER_REGIME)}

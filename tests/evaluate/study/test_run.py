@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 
 from evaluate.study import runner
-from evaluate.study.cells import STUDY_VERSION
+from evaluate.study.cells import STAGES, STUDY_VERSION
 from evaluate.study.config import StudyConfig
 from evaluate.study.profiles import SMOKE, Variant
 
@@ -47,7 +47,8 @@ def test_every_stage_runs_and_the_report_answers_from_its_tables(study):
     assert {states[n] for n in gated} == {"unavailable"}
     assert all(states[n] == "done" for n in states if n not in bad | gated), states
     stages = {n.split("/")[0] for n, s in states.items() if s == "done"}
-    assert stages == {"collect", "train", "prediction_error", "select", "closed_loop"}
+    assert stages == set(STAGES)
+    assert (out_tables := cfg.out_path() / "spectral" / "lever-pull-v3" / "summary.csv").exists(), out_tables
     assert any("/update2" in n and states[n] == "done" for n in states)  # learning-curve cells
     out = cfg.out_path()
     report = (out / "report.md").read_text()
