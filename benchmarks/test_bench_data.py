@@ -25,9 +25,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tawm_data.resample import Dataset
-from tawm_data.sampling import DtSampler, SequenceSampler
-from tawm_data.store import DATA_KEYS, META_KEYS, Store
+from tawm_data.resampling.resample import Dataset
+from tawm_data.resampling.sampling import DtSampler, SequenceSampler
+from tawm_data.storage.store import DATA_KEYS, META_KEYS, Store
 
 pytestmark = pytest.mark.benchmark
 BATCH = 256
@@ -132,7 +132,7 @@ def _rss_growth_mib(store_path: Path) -> float:
     Linux: writing 5 to /proc/self/clear_refs resets the peak (VmHWM) to the current RSS, so the
     imports' own peak does not hide the load's.
     """
-    code = ("import sys, re; from pathlib import Path; from tawm_data.resample import Dataset\n"
+    code = ("import sys, re; from pathlib import Path; from tawm_data.resampling.resample import Dataset\n"
             "kib = lambda k: int(re.search(k + r':\\s+(\\d+)', Path('/proc/self/status').read_text()).group(1))\n"
             "Path('/proc/self/clear_refs').write_text('5'); before = kib('VmRSS')\n"
             "Dataset.load(sys.argv[1]); print(kib('VmHWM') - before)")

@@ -3,7 +3,7 @@
 Run: ``bash scripts/bench.sh benchmarks/test_bench_recorder.py``. Goals: recorder rows/s >= 0.5x
 raw ``mj_step`` steps/s per core (issue 2; about 10x Meta-World's ``env.step`` at frame_skip 1);
 with the reward/success labels >= 0.35x (issue 17). Tasks with a vectorised reward twin
-(tawm_data.batch_labels: the paper's nine) label an episode at once; the others (reach here) call Meta-World's
+(tawm_data.recording.batch_labels: the paper's nine) label an episode at once; the others (reach here) call Meta-World's
 ``evaluate_state`` per row. Both labelled rates are reported, so the report shows what the twin gives.
 """
 
@@ -16,12 +16,12 @@ import numpy as np
 import pytest
 
 from benchmarks.report import python_profile_table
-from tawm_data.batch_labels import BATCH_LABELS
 from tawm_data.collect import CollectConfig
-from tawm_data.frames import frame_spec
-from tawm_data.physics import STATE_SPEC
-from tawm_data.recorder import Recorder
-from tawm_data.tasks import make_env, reset_to_layout
+from tawm_data.recording.batch_labels import BATCH_LABELS
+from tawm_data.recording.frames import frame_spec
+from tawm_data.recording.physics import STATE_SPEC
+from tawm_data.recording.recorder import Recorder
+from tawm_data.recording.tasks import make_env, reset_to_layout
 
 H, DURATION = 0.0005, 6.25
 

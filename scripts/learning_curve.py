@@ -15,7 +15,7 @@ from pathlib import Path
 import pandas as pd
 import tyro
 
-from tawm_data.errors import UserError, cli_main
+from tawm_data.common.errors import UserError, cli_main
 from tawm_models.checkpoint import load_checkpoint
 
 

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import tyro
 
-from tawm_data.units import SecondsList
+from tawm_data.common.units import SecondsList
 
 
 @dataclass
@@ -93,8 +93,8 @@ def measure_task(cfg: OfflineRLConfig, task: str, root: Path) -> dict:
     from tawm_data.collect import CollectConfig, collect
     from tawm_data.envs.ours import TawmEnv
     from tawm_data.export import ExportConfig, export
-    from tawm_data.jobs import episode_seed
-    from tawm_data.policies import Expert
+    from tawm_data.recording.jobs import episode_seed
+    from tawm_data.recording.policies import Expert
 
     store = root / f"{task}.zarr"
     if not store.exists():
@@ -123,7 +123,7 @@ def measure_task(cfg: OfflineRLConfig, task: str, root: Path) -> dict:
         other = train_bc(cfg, chains)
         row["default_store"] = {"bc_transitions": other["transitions"], "chains": other["chains"],
                                 "bc_success": score(env, other["act"], seeds)}
-    from tawm_data.export_minari import dataset_id
+    from tawm_data.exports.minari import dataset_id
 
     return {**row, "minari": minari_counts(mn, dataset_id(task, cfg.dt)), "ppo": measure_ppo(cfg, task)}
 

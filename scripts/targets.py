@@ -26,8 +26,8 @@ import torch
 import tyro
 
 from evaluate.prediction_error.cli import default_horizon
-from tawm_data.errors import cli_main
-from tawm_data.resample import Dataset
+from tawm_data.common.errors import cli_main
+from tawm_data.resampling.resample import Dataset
 from tawm_models.checkpoint import load_world_model
 
 GRID_MS = (1.0, 2.5, 5.0, 10.0, 20.0, 30.0, 50.0)  # the paper's grid

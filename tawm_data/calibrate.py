@@ -2,7 +2,7 @@
 
 For each task, the expert's action noise (random segments at a fixed rate) is bisected on
 [0, 2] until the measured success rate falls into [30 %, 60 %] (at most six measurements); the
-level closest to 45 % is written to ``tawm_data/medium_calibration.json`` with every level
+level closest to 45 % is written to ``tawm_data/recording/medium_calibration.json`` with every level
 measured, so how the medium behaviour was made is on record. Success is read on Meta-World's native 12.5 ms
 grid, with the recorder's default schedule at the given h.
 """
@@ -17,12 +17,12 @@ import numpy as np
 import tyro
 from tqdm import tqdm
 
-from tawm_data.errors import cli_main
-from tawm_data.evaluation import StateEvaluator, observation
-from tawm_data.jobs import episode_seed, recorder_for
-from tawm_data.policies import CALIBRATION_TABLE, MediumRecipe
-from tawm_data.tasks import check_task
-from tawm_data.units import Seconds
+from tawm_data.common.errors import cli_main
+from tawm_data.common.units import Seconds
+from tawm_data.recording.evaluation import StateEvaluator, observation
+from tawm_data.recording.jobs import episode_seed, recorder_for
+from tawm_data.recording.policies import CALIBRATION_TABLE, MediumRecipe
+from tawm_data.recording.tasks import check_task
 
 NOISE_RANGE, MAX_STEPS = (0.0, 2.0), 6
 

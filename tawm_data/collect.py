@@ -15,16 +15,16 @@ from typing import Literal
 
 import tyro
 
-from tawm_data.budget import check_fits
-from tawm_data.errors import UserError, cli_main, on_interrupt
-from tawm_data.executors import check_scheduler, check_workers
-from tawm_data.integrity import verify
-from tawm_data.jobs import plan_jobs, run_jobs
-from tawm_data.paths import check_writable
-from tawm_data.schedule import SCHEDULES, WHOLE_PERIODS, PeriodDraw
-from tawm_data.store import Store
-from tawm_data.tasks import MAX_PHYSICS_DT, MIN_PHYSICS_DT, check_task
-from tawm_data.units import Seconds, SecondsList, format_ms, steps_of
+from tawm_data.common.errors import UserError, cli_main, on_interrupt
+from tawm_data.common.executors import check_scheduler, check_workers
+from tawm_data.common.paths import check_writable
+from tawm_data.common.units import Seconds, SecondsList, format_ms, steps_of
+from tawm_data.recording.budget import check_fits
+from tawm_data.recording.jobs import plan_jobs, run_jobs
+from tawm_data.recording.schedule import SCHEDULES, WHOLE_PERIODS, PeriodDraw
+from tawm_data.recording.tasks import MAX_PHYSICS_DT, MIN_PHYSICS_DT, check_task
+from tawm_data.storage.integrity import verify
+from tawm_data.storage.store import Store
 
 DEFAULT_TASKS = ["lever-pull-v3", "sweep-into-v3", "handle-pull-v3"]
 
@@ -53,7 +53,7 @@ class CollectConfig:
     episode_length: Seconds = 6.25
     """Simulated duration of an episode (default: Meta-World's 500 steps x 12.5 ms)."""
     schedule: str = "aligned"
-    """Hold schedule: aligned, mixed, loguniform, grid, fixed or period (tawm_data.schedule; README "Recording")."""
+    """Hold schedule: aligned, mixed, loguniform, grid, fixed or period (tawm_data.recording.schedule; README "Recording")."""
     max_hold: Seconds = 0.05
     """Longest hold (control period) drawn by the schedule; fixed: every hold."""
     min_hold: Seconds = 0.01
@@ -97,10 +97,10 @@ class CollectConfig:
 
 
 def parse_mix(policy: str, mix: str) -> dict[str, float]:
-    from tawm_data.policies import KINDS
+    from tawm_data.recording.policies import KINDS
 
     if policy.startswith("checkpoint:"):
-        from tawm_data.policies import checkpoint_policy
+        from tawm_data.recording.policies import checkpoint_policy
 
         checkpoint_policy(policy)  # fails here, before anything is written, if it cannot load
         return {policy: 1.0}
@@ -188,7 +188,7 @@ def _longest_episode(cfg: CollectConfig) -> float:
 
 
 def _check_size(cfg: CollectConfig) -> None:
-    from tawm_data.jobs import recorder_for  # builds the envs the collection uses anyway
+    from tawm_data.recording.jobs import recorder_for  # builds the envs the collection uses anyway
 
     state_size = max(recorder_for(t, cfg.physics_dt).state_size for t in cfg.task)
     rows = round(_longest_episode(cfg) / cfg.physics_dt) + 1

@@ -6,7 +6,7 @@
   next_observations, infos/success, infos/episode, infos/row, dt``); ``--shape transitions`` (the
   default) has a row per exact transition, ``--shape chains``/``episodes`` a row per observation of
   each exported episode, final observation included, as d3rlpy's ``MDPDataset`` and D4RL's
-  ``qlearning_dataset`` read episodes (tawm_data.export_layout; README "Loading exports").
+  ``qlearning_dataset`` read episodes (tawm_data.exports.layout; README "Loading exports").
 - ``hdf5``: the whole store (every row of every array, root attributes) in one HDF5 file;
   ``--import-hdf5 FILE --out STORE.zarr`` turns such a file back into a store.
 
@@ -38,16 +38,22 @@ from typing import Annotated, Any
 
 import tyro
 
-from tawm_data.chains import EPISODE_CUT, chain_table, chains, fixed_rate_advice, whole_episodes
-from tawm_data.errors import UserError, cli_main
-from tawm_data.export_layout import DEFAULT_SHAPE, SHAPES
+from tawm_data.common.errors import UserError, cli_main
+from tawm_data.common.paths import check_writable
+from tawm_data.common.provenance import git_commit, versions
+from tawm_data.common.units import format_ms, parse_time
+from tawm_data.exports.layout import DEFAULT_SHAPE, SHAPES
 from tawm_data.inspect import CHAINS_HEADER, render_chains
-from tawm_data.integrity import verify
-from tawm_data.paths import check_writable
-from tawm_data.provenance import git_commit, versions
-from tawm_data.resample import Dataset
-from tawm_data.store import Store
-from tawm_data.units import format_ms, parse_time
+from tawm_data.resampling.chains import (
+    EPISODE_CUT,
+    chain_table,
+    chains,
+    fixed_rate_advice,
+    whole_episodes,
+)
+from tawm_data.resampling.resample import Dataset
+from tawm_data.storage.integrity import verify
+from tawm_data.storage.store import Store
 
 FORMATS = ("minari", "d4rl", "hdf5")
 
@@ -187,7 +193,7 @@ def export(cfg: ExportConfig) -> str:
     out = check_out(cfg.out, f"{cfg.format} export")
     store = open_verified(cfg.store)
     if cfg.format == "hdf5":
-        from tawm_data.export_hdf5 import write_store_hdf5
+        from tawm_data.exports.hdf5 import write_store_hdf5
 
         if cfg.dt:
             raise UserError("--format hdf5 exports the whole store at h, not one Δt: drop --dt")
@@ -198,13 +204,13 @@ def export(cfg: ExportConfig) -> str:
     ds = Dataset(store)
     ks = check_dts(ds, cfg.dt, cfg.min_steps, shape)
     if cfg.format == "minari":
-        from tawm_data.export_minari import require_minari, write_minari
+        from tawm_data.exports.minari import require_minari, write_minari
 
         require_minari()
         with staged(out) as tmp:
             summary = write_minari(ds, ks, tmp, cfg.min_steps, provenance(ds), shape)
     else:
-        from tawm_data.export_hdf5 import write_d4rl
+        from tawm_data.exports.hdf5 import write_d4rl
 
         with staged(out) as tmp:
             summary = write_d4rl(ds, ks, tmp, cfg.min_steps, provenance(ds), shape)
@@ -215,7 +221,7 @@ def export(cfg: ExportConfig) -> str:
 
 
 def _import(cfg: ExportConfig) -> str:
-    from tawm_data.export_hdf5 import check_store_hdf5, read_store_hdf5
+    from tawm_data.exports.hdf5 import check_store_hdf5, read_store_hdf5
 
     if cfg.store is not None or cfg.format or cfg.dt:
         raise UserError("--import-hdf5 takes only --out: drop STORE, --format and --dt")

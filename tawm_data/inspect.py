@@ -5,7 +5,7 @@ Per Δt on a grid (default: the hold schedules' grid, 0.5 to 50 ms with the fixe
 sequences of ``--length`` observations (docs/design.md §5), how the transitions fall into chains and
 whole episodes, and, where most chains are one step long, which store to record for a fixed-rate
 agent; then the episodes (policy mix, success, hold schedules), h, task, versions, and the verdict
-of :func:`tawm_data.integrity.verify`. A store that fails it exits with status 1, as ``verify`` does.
+of :func:`tawm_data.storage.integrity.verify`. A store that fails it exits with status 1, as ``verify`` does.
 """
 
 from __future__ import annotations
@@ -20,13 +20,13 @@ import numpy as np
 import pandas as pd
 import tyro
 
-from tawm_data.chains import chain_table, fixed_rate_advice
-from tawm_data.errors import UserError, cli_main
-from tawm_data.integrity import verify
-from tawm_data.resample import Dataset
-from tawm_data.schedule import GRID_MS, period_of
-from tawm_data.store import Store
-from tawm_data.units import SecondsList, format_ms
+from tawm_data.common.errors import UserError, cli_main
+from tawm_data.common.units import SecondsList, format_ms
+from tawm_data.recording.schedule import GRID_MS, period_of
+from tawm_data.resampling.chains import chain_table, fixed_rate_advice
+from tawm_data.resampling.resample import Dataset
+from tawm_data.storage.integrity import verify
+from tawm_data.storage.store import Store
 
 DEFAULT_GRID = [ms / 1000 for ms in GRID_MS]
 PERIOD_BANDS_MS = (0.0, 10.0, 25.0, 50.0, 100.0, 200.0, 300.0, 500.0, np.inf)
@@ -174,7 +174,7 @@ CHAINS_HEADER = ("transitions per chain length L (a chain: consecutive exact Δt
 
 
 def render_chains(records: list[dict[str, Any]]) -> str:
-    """The chain-length table of :func:`tawm_data.chains.chain_table`, for people."""
+    """The chain-length table of :func:`tawm_data.resampling.chains.chain_table`, for people."""
     return pd.DataFrame(records).rename(columns=lambda c: c.replace("in_chains_", "L=").replace(
         "dt_ms", "dt [ms]").replace("episode_loader_keeps", "episode loader keeps").replace(
         "in_whole_episodes", "in them").replace("whole_episodes", "whole episodes").replace(

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import tyro
 
-from tawm_data.errors import UserError, cli_main
-from tawm_data.integrity import verify
-from tawm_data.store import Store
+from tawm_data.common.errors import UserError, cli_main
+from tawm_data.storage.integrity import verify
+from tawm_data.storage.store import Store
 
 
 @dataclass

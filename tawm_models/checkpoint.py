@@ -27,8 +27,8 @@ from typing import Any
 
 import torch
 
-from tawm_data.errors import UserError
-from tawm_data.provenance import git_commit, versions
+from tawm_data.common.errors import UserError
+from tawm_data.common.provenance import git_commit, versions
 from tawm_models import fused
 from tawm_models.config import arch_from_dict
 from tawm_models.device import resolve_device

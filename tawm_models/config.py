@@ -10,7 +10,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Literal
 
-from tawm_data.units import Seconds, SecondsList
+from tawm_data.common.units import Seconds, SecondsList
 from tawm_models.mts3.config import Mts3Config
 
 PRESETS: dict[int, dict[str, int]] = {

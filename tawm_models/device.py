@@ -6,7 +6,7 @@ import re
 
 import torch
 
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 
 _DEVICE_RE = re.compile(r"^(auto|cpu|cuda(:\d+)?)$")
 

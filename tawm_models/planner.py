@@ -26,7 +26,7 @@ from typing import Protocol
 
 import torch
 
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 
 
 @dataclass(frozen=True)

@@ -22,8 +22,8 @@ from pathlib import Path
 
 import torch
 
-from tawm_data.errors import UserError
-from tawm_data.units import format_ms
+from tawm_data.common.errors import UserError
+from tawm_data.common.units import format_ms
 from tawm_models.world_model import WorldModel
 
 FIXED_MODES = ("direct", "adjusted")

@@ -24,8 +24,8 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Any
 
-from tawm_data.errors import UserError
-from tawm_data.units import format_ms
+from tawm_data.common.errors import UserError
+from tawm_data.common.units import format_ms
 
 _FIVE_M = {"arch.preset": 5}
 _AUTHORS: dict[str, Any] = {

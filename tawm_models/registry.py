@@ -22,7 +22,7 @@ from __future__ import annotations
 import importlib
 from typing import Protocol
 
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 
 LEARNERS: dict[str, str] = {
     "tawm": "tawm_models.agent:TDMPC2Learner",

@@ -22,11 +22,11 @@ import torch
 import tyro
 from tqdm import tqdm
 
-from tawm_data.errors import UserError, cli_main, on_interrupt
-from tawm_data.paths import check_writable
-from tawm_data.resample import Dataset
-from tawm_data.sampling import DtSampler, SequenceSampler
-from tawm_data.units import format_ms
+from tawm_data.common.errors import UserError, cli_main, on_interrupt
+from tawm_data.common.paths import check_writable
+from tawm_data.common.units import format_ms
+from tawm_data.resampling.resample import Dataset
+from tawm_data.resampling.sampling import DtSampler, SequenceSampler
 from tawm_models.checkpoint import (
     BEST,
     checkpoint_name,

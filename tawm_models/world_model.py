@@ -21,8 +21,8 @@ import functools
 import torch
 from torch import nn
 
-from tawm_data.errors import UserError
-from tawm_data.units import format_ms
+from tawm_data.common.errors import UserError
+from tawm_data.common.units import format_ms
 from tawm_models.activations import SimNorm, simnorm
 from tawm_models.config import ModelConfig
 from tawm_models.layers import LOG_2PI, EnsembleMLP, TwoHot, init_weights, mlp, param_count

@@ -43,7 +43,7 @@ def tiny_store(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """lever-pull-v3, 4 episodes of 1.5 s at h = 0.5 ms (the default behaviour mix and hold schedule). Its
     holds reach 50 ms, the top of the trainer's default Δt range (training on it is refused else)."""
     path = record_store(tmp_path_factory.mktemp("stores") / "lever-pull-v3.zarr", length=TINY_LENGTH_S)
-    from tawm_data.resample import Dataset
+    from tawm_data.resampling.resample import Dataset
 
     ds = Dataset.load(path)
     assert round(ds.max_k * ds.physics_dt, 6) >= 0.05, "the tiny store's holds no longer reach 50 ms"

@@ -20,8 +20,8 @@ import numpy as np
 import torch
 
 from evaluate.closed_loop.controllers import ControllerSpec, build_controller
-from tawm_data.jobs import episode_seed
-from tawm_data.units import format_ms
+from tawm_data.common.units import format_ms
+from tawm_data.recording.jobs import episode_seed
 from tawm_models.device import resolve_device
 from tawm_models.planner import MPPIConfig
 
@@ -84,7 +84,7 @@ def cell_envs(cell: Cell) -> list:
     ``reset(seed=)`` rebuilds an episode from its seed alone, whatever the env ran before)."""
     from tawm_data.envs.ours import TawmEnv
     from tawm_data.envs.paper import PaperEnv
-    from tawm_data.tasks import make_env
+    from tawm_data.recording.tasks import make_env
 
     pool = _ENVS.setdefault(cell.task, [])
     while len(pool) < cell.episodes:

@@ -25,8 +25,8 @@ from tqdm import tqdm
 from evaluate.closed_loop.cells import Cell, read_results, run_cell, write_result
 from evaluate.closed_loop.controllers import KINDS
 from evaluate.closed_loop.plan import plan_cells
-from tawm_data.errors import cli_main, on_interrupt
-from tawm_data.units import Seconds, SecondsList
+from tawm_data.common.errors import cli_main, on_interrupt
+from tawm_data.common.units import Seconds, SecondsList
 from tawm_models.planner import MPPIConfig
 
 
@@ -117,7 +117,7 @@ def run(cfg: ClosedLoopConfig) -> dict:
 def _execute(cfg: ClosedLoopConfig, todo: list[Cell], cells_dir: Path, done: dict) -> None:
     """Run cells in the recorder's executor; each result is written as soon as it is collected.
     At most ``2·workers`` cells are in flight, so an in-process run writes every cell it ends."""
-    from tawm_data.executors import executor
+    from tawm_data.common.executors import executor
 
     window = 2 * cfg.workers if cfg.workers > 1 or cfg.scheduler else 1  # inline: write each cell as it ends
     queue = list(todo)

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from tawm_data.policies import Expert
-from tawm_data.units import format_ms
+from tawm_data.common.units import format_ms
+from tawm_data.recording.policies import Expert
 from tawm_models.planner import MPPI, MPPIConfig, act_with_policy
 
 KINDS = ("mppi", "policy", "expert", "random")

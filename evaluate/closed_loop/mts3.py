@@ -20,8 +20,8 @@ from pathlib import Path
 
 from evaluate.closed_loop.cells import file_sha256
 from evaluate.closed_loop.controllers import ControllerSpec
-from tawm_data.errors import UserError
-from tawm_data.units import format_ms
+from tawm_data.common.errors import UserError
+from tawm_data.common.units import format_ms
 from tawm_models.planner_models import adjusted_steps, divides
 
 

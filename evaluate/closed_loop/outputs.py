@@ -7,7 +7,7 @@ from dataclasses import asdict
 from evaluate.closed_loop.plots import plot_success
 from evaluate.closed_loop.report import episode_table, markdown_summary, summarize
 from evaluate.common.outputs import write_provenance, write_table
-from tawm_data.units import format_ms
+from tawm_data.common.units import format_ms
 
 
 def _with_aliases(plan, results: list[dict]) -> list[dict]:

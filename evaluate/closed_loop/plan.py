@@ -19,11 +19,11 @@ from evaluate.closed_loop.mts3 import (
     read_mts3,
 )
 from evaluate.common.grids import parse_grid
-from tawm_data.errors import UserError
-from tawm_data.executors import check_scheduler
-from tawm_data.paths import check_writable
-from tawm_data.tasks import MAX_PHYSICS_DT, MIN_PHYSICS_DT, check_task
-from tawm_data.units import format_ms, steps_of
+from tawm_data.common.errors import UserError
+from tawm_data.common.executors import check_scheduler
+from tawm_data.common.paths import check_writable
+from tawm_data.common.units import format_ms, steps_of
+from tawm_data.recording.tasks import MAX_PHYSICS_DT, MIN_PHYSICS_DT, check_task
 from tawm_models.planner_models import adjusted_steps, divides
 
 DEFAULT_TASK = "lever-pull-v3"

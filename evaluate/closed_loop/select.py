@@ -27,8 +27,8 @@ import tyro
 from evaluate.closed_loop.cli import ClosedLoopConfig, run
 from evaluate.closed_loop.report import wilson
 from evaluate.common.outputs import write_provenance
-from tawm_data.errors import cli_main
-from tawm_data.units import Seconds
+from tawm_data.common.errors import cli_main
+from tawm_data.common.units import Seconds
 from tawm_models.checkpoint import checkpoint_name, saved_checkpoints
 from tawm_models.planner import MPPIConfig
 

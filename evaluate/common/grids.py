@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from tawm_data.errors import UserError
-from tawm_data.units import parse_time
+from tawm_data.common.errors import UserError
+from tawm_data.common.units import parse_time
 
 PAPER_GRID_MS = (1.0, 2.5, 5.0, 10.0, 20.0, 30.0, 50.0)
 """The control periods of the paper's figures, read as this project's Δt (docs/design.md §1)."""

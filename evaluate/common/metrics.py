@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats
 
-from tawm_data.resample import STATIC_STD
+from tawm_data.resampling.resample import STATIC_STD
 
 GROUPS = {
     "hand": [0, 1, 2],

@@ -9,7 +9,7 @@ from typing import Any
 
 import pandas as pd
 
-from tawm_data import provenance
+from tawm_data.common import provenance
 
 
 def jsonable(obj: Any) -> Any:

@@ -27,10 +27,10 @@ from evaluate.common.grids import parse_grid
 from evaluate.common.metrics import frame_scale, nearer_sign, rmse_with_ci, squared_errors
 from evaluate.common.outputs import write_provenance, write_table
 from evaluate.prediction_error.references import REFERENCES, Predictor, sequence_rows
-from tawm_data.errors import UserError, cli_main
-from tawm_data.paths import check_writable
-from tawm_data.resample import Dataset
-from tawm_data.units import format_ms, parse_time
+from tawm_data.common.errors import UserError, cli_main
+from tawm_data.common.paths import check_writable
+from tawm_data.common.units import format_ms, parse_time
+from tawm_data.resampling.resample import Dataset
 from tawm_models.config import TrainConfig
 
 COLUMNS = ["model", "kind", "mode", "task", "dt_ms", "horizon", "horizon_ms", "metric", "group", "value", "ci_low",

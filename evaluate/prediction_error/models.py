@@ -36,8 +36,8 @@ from torch import nn
 
 from evaluate.common.metrics import frame_scale
 from evaluate.prediction_error.references import Rollout, sequence_rows
-from tawm_data.errors import UserError
-from tawm_data.resample import FRAME_DIM, Dataset
+from tawm_data.common.errors import UserError
+from tawm_data.resampling.resample import FRAME_DIM, Dataset
 from tawm_models.planner_models import adjusted_steps
 
 READOUT_ROWS, READOUT_MAX_STEPS, READOUT_CHECK_EVERY, READOUT_PATIENCE = 20000, 3000, 100, 5

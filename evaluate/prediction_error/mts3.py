@@ -23,8 +23,8 @@ import numpy as np
 import torch
 
 from evaluate.prediction_error.references import Rollout, sequence_rows
-from tawm_data.errors import UserError
-from tawm_data.resample import FRAME_DIM, Dataset
+from tawm_data.common.errors import UserError
+from tawm_data.resampling.resample import FRAME_DIM, Dataset
 
 
 def applications(k: int, h: float, train_dt: float) -> tuple[int, bool]:

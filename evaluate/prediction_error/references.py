@@ -13,7 +13,7 @@ from typing import Protocol
 import numpy as np
 
 from evaluate.common.metrics import nearer_sign
-from tawm_data.resample import FRAME_DIM, Dataset
+from tawm_data.resampling.resample import FRAME_DIM, Dataset
 
 
 @dataclass

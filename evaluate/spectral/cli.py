@@ -36,10 +36,10 @@ from evaluate.common.outputs import write_table
 from evaluate.spectral.analysis import SpectralResult, analyse
 from evaluate.spectral.config import DEFAULT_DT_GRID, DEFAULT_TASKS, TABLES, SpectralConfig
 from evaluate.spectral.data import GROUPS, Recording, by_task
-from tawm_data.errors import UserError, cli_main
-from tawm_data.paths import check_writable
-from tawm_data.provenance import git_commit, versions
-from tawm_data.units import format_ms, steps_of
+from tawm_data.common.errors import UserError, cli_main
+from tawm_data.common.paths import check_writable
+from tawm_data.common.provenance import git_commit, versions
+from tawm_data.common.units import format_ms, steps_of
 
 
 def validate(cfg: SpectralConfig) -> None:

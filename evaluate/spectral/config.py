@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Literal
 
 from evaluate.spectral.data import GROUPS
-from tawm_data.units import Seconds, SecondsList
+from tawm_data.common.units import Seconds, SecondsList
 
 DEFAULT_DT_GRID = [0.0005, 0.001, 0.0025, 0.005, 0.01, 0.02, 0.03, 0.05]
 DEFAULT_TASKS = ("lever-pull-v3", "sweep-into-v3", "handle-pull-v3")  # what python -m tawm_data.collect records

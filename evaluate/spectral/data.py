@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tawm_data.errors import UserError
-from tawm_data.store import Store
+from tawm_data.common.errors import UserError
+from tawm_data.storage.store import Store
 
 DIMS = ("hand_x", "hand_y", "hand_z", "gripper",
         "obj1_x", "obj1_y", "obj1_z", "obj1_qw", "obj1_qx", "obj1_qy", "obj1_qz",

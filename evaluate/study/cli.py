@@ -6,7 +6,7 @@ import tyro
 
 from evaluate.study.config import StudyConfig
 from evaluate.study.runner import run
-from tawm_data.errors import cli_main
+from tawm_data.common.errors import cli_main
 
 
 @cli_main

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from tawm_data.units import Seconds
+from tawm_data.common.units import Seconds
 
 
 @dataclass

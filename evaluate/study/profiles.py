@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from tawm_data.collect import DEFAULT_TASKS
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 
 Role = Literal["time-aware", "baseline", "mts3"]
 PAPER_TASKS = ("assembly-v3", "basketball-v3", "box-close-v3", "faucet-open-v3", "hammer-v3", "handle-pull-v3",

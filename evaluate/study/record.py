@@ -17,7 +17,7 @@ from pathlib import Path
 
 from evaluate.study.cells import FINISHED, STUDY_VERSION, Cell, marker_file
 from evaluate.study.profiles import Profile
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 
 KEEP = ("*.parquet", "metrics.csv", "selection.csv", "config.json", "provenance.json")
 """What a record keeps of a cell's folder: the tables the report reads and what identifies the run.

@@ -252,7 +252,7 @@ def build_tables(cells: list[Cell], status: dict[str, dict], profile: Profile) -
 
 
 def write_report(out: Path, profile: Profile, cells: list[Cell], status: dict[str, dict], cfg, wall_s: float) -> dict:
-    from tawm_data import provenance
+    from tawm_data.common import provenance
 
     t = build_tables(cells, status, profile)
     (out / "tables").mkdir(exist_ok=True)

@@ -24,8 +24,8 @@ from evaluate.study.record import (
     revive,
     write_record,
 )
-from tawm_data.errors import UserError
-from tawm_data.executors import check_scheduler
+from tawm_data.common.errors import UserError
+from tawm_data.common.executors import check_scheduler
 
 TERMINAL = (*FINISHED, "failed", "skipped", "unavailable")
 
@@ -102,7 +102,7 @@ def execute(cells: list[Cell], cfg: StudyConfig, cells_dir: Path, status: dict[s
     """Run every cell whose status is not terminal once its dependencies are done; returns how
     many ran. A failed cell's dependents are skipped with the failed cells named; past
     ``cfg.stop_after`` nothing more starts and what did not run is marked ``not run``."""
-    from tawm_data.executors import executor
+    from tawm_data.common.executors import executor
 
     todo = in_order_of_need(still_to_run(cells, status), status)
     # No more in flight than there are workers: a process pool moves a queued cell into its call

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-from tawm_data.tasks import all_tasks
+from tawm_data.recording.tasks import all_tasks
 
 NAMESPACES = {"ours": "tawm", "tawm-paper": "tawm-paper"}
 ENTRY_POINTS = {"ours": "tawm_data.envs.ours:TawmEnv", "tawm-paper": "tawm_data.envs.paper:PaperEnv"}

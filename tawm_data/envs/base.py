@@ -4,7 +4,7 @@ An episode's layout is drawn by Meta-World's own sampler from ``self.np_random``
 Gymnasium seeds in ``reset(seed=s)``: it is ``np.random.default_rng(s)``'s stream, the same one the
 recorder draws a stored episode's layout from (``Recorder.record(seed)``), so ``reset(seed=s)``
 rebuilds the layout of the store's episode with ``meta/seed`` s, and the closed loop's episode i
-of evaluation seed e is ``reset(seed=episode_seed(e, task, i))`` (``tawm_data.jobs``).
+of evaluation seed e is ``reset(seed=episode_seed(e, task, i))`` (``tawm_data.recording.jobs``).
 
 As Gymnasium users expect: observations are float32 (the stores' and exports' dtype: docs/design.md
 §3), ``dt`` is the control period, ``spec.max_episode_steps`` is the episode's length in agent steps,
@@ -21,17 +21,23 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from tawm_data.errors import UserError
-from tawm_data.physics import get_state
-from tawm_data.rendering import (
+from tawm_data.common.errors import UserError
+from tawm_data.common.rendering import (
     DEFAULT_CAMERA,
     DEFAULT_SIZE,
     RENDER_MODES,
     SceneRenderer,
     check_render_mode,
 )
-from tawm_data.tasks import MAX_PHYSICS_DT, MIN_PHYSICS_DT, check_task, draw_layout, make_env
-from tawm_data.units import format_ms, parse_time
+from tawm_data.common.units import format_ms, parse_time
+from tawm_data.recording.physics import get_state
+from tawm_data.recording.tasks import (
+    MAX_PHYSICS_DT,
+    MIN_PHYSICS_DT,
+    check_task,
+    draw_layout,
+    make_env,
+)
 
 
 def seconds(value: float | str, name: str) -> float:

@@ -16,13 +16,13 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from tawm_data import physics
+from tawm_data.common.errors import UserError
+from tawm_data.common.rendering import DEFAULT_CAMERA, DEFAULT_SIZE
+from tawm_data.common.units import format_ms, steps_of
 from tawm_data.envs.base import MetaWorldTaskEnv, check_physics_dt, frame, seconds
-from tawm_data.errors import UserError
-from tawm_data.evaluation import StateEvaluator
-from tawm_data.rendering import DEFAULT_CAMERA, DEFAULT_SIZE
-from tawm_data.tasks import start_episode
-from tawm_data.units import format_ms, steps_of
+from tawm_data.recording import physics
+from tawm_data.recording.evaluation import StateEvaluator
+from tawm_data.recording.tasks import start_episode
 
 DEFAULT_DT, DEFAULT_PHYSICS_DT, DEFAULT_DURATION = 0.025, 0.0005, 6.25
 """Defaults (s): the fixed-Δt baseline's 25 ms (docs/design.md §1), and collect's h and episode length,

@@ -20,11 +20,11 @@ from typing import Any
 
 import numpy as np
 
+from tawm_data.common.errors import UserError
+from tawm_data.common.rendering import DEFAULT_CAMERA, DEFAULT_SIZE
+from tawm_data.common.units import format_ms
 from tawm_data.envs.base import MetaWorldTaskEnv, seconds
-from tawm_data.errors import UserError
-from tawm_data.rendering import DEFAULT_CAMERA, DEFAULT_SIZE
-from tawm_data.tasks import NATIVE_PHYSICS_DT, start_episode
-from tawm_data.units import format_ms
+from tawm_data.recording.tasks import NATIVE_PHYSICS_DT, start_episode
 
 PAPER_PHYSICS_US = 2500
 """Meta-World's native timestep in µs: the authors' pieces are multiples of it plus a remainder."""

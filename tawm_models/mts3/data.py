@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from tawm_data.errors import UserError
-from tawm_data.units import format_ms
+from tawm_data.common.errors import UserError
+from tawm_data.common.units import format_ms
 
 
 def longest_sequence(ds, k: int, episodes: np.ndarray | None = None) -> int:

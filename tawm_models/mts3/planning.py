@@ -200,7 +200,7 @@ def load_pair(mts3_path: str | Path, latent_path: str | Path, device: str = "aut
               mode: str | None = None) -> tuple[Mts3Learner, WorldModelPlanning, dict]:
     """(MTS3 learner, TD-MPC2 planning model, both checkpoints' metadata), refusing a pair of
     different tasks or a first checkpoint that is not MTS3 (one line each)."""
-    from tawm_data.errors import UserError
+    from tawm_data.common.errors import UserError
     from tawm_models.checkpoint import load_checkpoint
     from tawm_models.device import resolve_device
     from tawm_models.planner_models import load_planning_model

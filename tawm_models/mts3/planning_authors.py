@@ -105,7 +105,7 @@ def load_mts3_authors_planning(mts3_path: str | Path, latent_path: str | Path, n
                                device: str = "auto") -> tuple[Mts3AuthorsPlanning, dict]:
     """The authors' MTS3-MPPI planner from an MTS3 and a fixed-Δt TD-MPC2 checkpoint (refused
     otherwise, in one line, as their script loads a fixed-Δt one)."""
-    from tawm_data.errors import UserError
+    from tawm_data.common.errors import UserError
     from tawm_models.mts3.planning import load_pair
 
     learner, latent, info = load_pair(mts3_path, latent_path, device)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import zarr
 
-from tawm_data.store import Store
+from tawm_data.storage.store import Store
 from tests.conftest import TINY_LENGTH_S
 
 # The arguments tests/conftest.py's tiny_store was recorded with (so --resume accepts them).

@@ -6,11 +6,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from metaworld.utils import reward_utils
 
-from tawm_data import batch_labels as bl
-from tawm_data.evaluation import StateEvaluator, observation
-from tawm_data.frames import frame_spec
-from tawm_data.recorder import Recorder
-from tawm_data.tasks import make_env
+from tawm_data.recording import batch_labels as bl
+from tawm_data.recording.evaluation import StateEvaluator, observation
+from tawm_data.recording.frames import frame_spec
+from tawm_data.recording.recorder import Recorder
+from tawm_data.recording.tasks import make_env
 
 H = 0.0025  # 2 500 rows per Meta-World-length episode: every branch below is reached
 CAGING = {"handle-pull-v3": (0.022, 0.05, 0.01), "basketball-v3": (0.025, 0.06, 0.005),

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from tawm_data.errors import UserError
-from tawm_data.store import Store
+from tawm_data.common.errors import UserError
+from tawm_data.storage.store import Store
 from tests.conftest import TINY_SPLIT, record_store
 
 

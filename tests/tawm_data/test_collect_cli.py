@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from tawm_data.store import Store
+from tawm_data.storage.store import Store
 
 SMALL = ["--episodes", "2", "--episode-length", "0.1s", "--workers", "1"]
 

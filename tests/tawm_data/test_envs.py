@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
+from tawm_data.common.errors import UserError
 from tawm_data.envs import env_id
 from tawm_data.envs.ours import TawmEnv
 from tawm_data.envs.paper import PaperEnv
-from tawm_data.errors import UserError
-from tawm_data.store import Store
+from tawm_data.storage.store import Store
 
 TASK = "lever-pull-v3"
 
@@ -70,7 +70,7 @@ def test_same_seed_and_actions_give_the_same_episode_in_a_fresh_env(cls, kwargs)
 def _replay(store_path, dt, max_steps=None):
     """Step the env through every stored episode whose holds all lie on the Δt grid (its first
     ``max_steps`` agent steps)."""
-    from tawm_data.resample import Dataset
+    from tawm_data.resampling.resample import Dataset
 
     ds = Dataset(Store(store_path))
     k = ds.k_of(dt)
@@ -162,7 +162,7 @@ def test_a_fresh_process_makes_the_env_by_module_id_and_by_spec_without_importin
 
 
 def test_every_metaworld_task_has_both_ids():
-    from tawm_data.tasks import all_tasks
+    from tawm_data.recording.tasks import all_tasks
 
     for task in all_tasks():
         assert env_id(task) in gym.registry and env_id(task, "tawm-paper") in gym.registry

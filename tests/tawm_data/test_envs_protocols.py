@@ -6,11 +6,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from tawm_data import physics
 from tawm_data.envs.ours import TawmEnv
 from tawm_data.envs.paper import PaperEnv, paper_pieces
-from tawm_data.jobs import episode_seed
-from tawm_data.tasks import draw_layout, make_env, start_episode
+from tawm_data.recording import physics
+from tawm_data.recording.jobs import episode_seed
+from tawm_data.recording.tasks import draw_layout, make_env, start_episode
 
 TASK = "lever-pull-v3"
 

@@ -12,10 +12,10 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+from tawm_data.common.errors import UserError
 from tawm_data.envs import env_id
 from tawm_data.envs.ours import TawmEnv
 from tawm_data.envs.paper import PaperEnv
-from tawm_data.errors import UserError
 
 TASK = "drawer-close-v3"
 ID = f"tawm_data.envs:{env_id(TASK)}"

@@ -4,10 +4,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from tawm_data import physics
-from tawm_data.frames import frame_spec
-from tawm_data.recorder import Recorder
-from tawm_data.tasks import PAPER_TASKS, make_env, reset_to_layout
+from tawm_data.recording import physics
+from tawm_data.recording.frames import frame_spec
+from tawm_data.recording.recorder import Recorder
+from tawm_data.recording.tasks import PAPER_TASKS, make_env, reset_to_layout
 
 
 def _record(task, behaviour="random-ou", h=0.0005, duration=0.15, seed=3):
@@ -54,7 +54,7 @@ def test_kinematics_before_a_step_leaves_it_bit_identical():
 
 
 def make_env_layout(env):
-    from tawm_data.tasks import draw_layout
+    from tawm_data.recording.tasks import draw_layout
 
     return draw_layout(env, np.random.default_rng(0))
 
@@ -81,7 +81,7 @@ def test_tasks_without_a_gather_spec_fall_back_to_metaworlds_frame():
 
 def test_a_mujoco_warning_discards_the_episode_and_the_summary_says_so():
     from tawm_data.collect import summary_line
-    from tawm_data.jobs import _write
+    from tawm_data.recording.jobs import _write
 
     env = make_env("reach-v3")
     rec = Recorder("reach-v3", 0.001, env, frame_spec(env))
@@ -109,7 +109,7 @@ def test_metaworlds_own_step_shows_the_goal():
 def test_the_fast_quaternion_is_scipys_bit_for_bit_and_falls_back_where_scipy_would_orthogonalise():
     from scipy.spatial.transform import Rotation
 
-    from tawm_data.frames import matrix_to_quat
+    from tawm_data.recording.frames import matrix_to_quat
 
     rng = np.random.default_rng(0)
     quats = rng.normal(size=(300, 4))

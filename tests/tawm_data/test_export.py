@@ -13,10 +13,10 @@ import pytest
 import zarr
 
 from tawm_data import export as exp
-from tawm_data.chains import chains
-from tawm_data.integrity import verify
-from tawm_data.resample import Dataset
-from tawm_data.store import Layout, Store
+from tawm_data.resampling.chains import chains
+from tawm_data.resampling.resample import Dataset
+from tawm_data.storage.integrity import verify
+from tawm_data.storage.store import Layout, Store
 from tests.conftest import run_cli as run_cli_in_process
 
 
@@ -68,7 +68,7 @@ def test_minari_loads_with_minari(tiny_store: Path, ds: Dataset, tmp_path: Path,
 
 
 def test_dataset_ids_have_no_dots() -> None:
-    from tawm_data.export_minari import dataset_id
+    from tawm_data.exports.minari import dataset_id
 
     assert dataset_id("assembly-v3", 0.0025) == "mw-assembly/dt-2p5ms-v0"
     assert dataset_id("lever-pull-v3", 0.01) == "mw-lever-pull/dt-10ms-v0"
@@ -183,7 +183,7 @@ def test_bad_input_one_line_nothing_written(args, words, tiny_store: Path, tmp_p
 
 
 def test_missing_minari_extra(monkeypatch) -> None:
-    from tawm_data.export_minari import require_minari
+    from tawm_data.exports.minari import require_minari
 
     monkeypatch.setitem(sys.modules, "minari", None)  # makes `import minari` raise ImportError
     with pytest.raises(exp.UserError, match=r"pip install 'tawm\[minari\]'"):
@@ -191,7 +191,7 @@ def test_missing_minari_extra(monkeypatch) -> None:
 
 
 def test_failed_write_leaves_nothing(tiny_store: Path, tmp_path: Path, monkeypatch) -> None:
-    import tawm_data.export_hdf5 as eh
+    import tawm_data.exports.hdf5 as eh
 
     def boom(*args, **kwargs):
         Path(args[2]).write_bytes(b"half")  # a partial file, as an interrupted write leaves

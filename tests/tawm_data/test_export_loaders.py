@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from tawm_data import export as exp
-from tawm_data.chains import chains, whole_episodes
-from tawm_data.resample import Dataset
+from tawm_data.resampling.chains import chains, whole_episodes
+from tawm_data.resampling.resample import Dataset
 from tests.conftest import run_cli as run_cli_in_process
 
 

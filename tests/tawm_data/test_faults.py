@@ -9,14 +9,14 @@ import sys
 import numpy as np
 import pytest
 
-from tawm_data import jobs
 from tawm_data.collect import main as collect_main
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 from tawm_data.export import main as export_main
 from tawm_data.inspect import main as inspect_main
-from tawm_data.integrity import seal, verify
-from tawm_data.resample import Dataset
-from tawm_data.store import Layout, Store, staging_path
+from tawm_data.recording import jobs
+from tawm_data.resampling.resample import Dataset
+from tawm_data.storage.integrity import seal, verify
+from tawm_data.storage.store import Layout, Store, staging_path
 from tawm_data.verify import main as verify_main
 from tests.conftest import run_cli
 from tests.tawm_data.faults import (

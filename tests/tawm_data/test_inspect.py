@@ -11,7 +11,7 @@ import pytest
 import zarr
 
 from tawm_data import inspect as insp
-from tawm_data.store import Store
+from tawm_data.storage.store import Store
 from tests.conftest import run_cli as run_cli_in_process
 
 
@@ -60,8 +60,8 @@ def test_table_has_default_grid_and_length(tiny_store: Path, monkeypatch, capsys
 
 
 def test_chain_lengths_per_dt_add_up_to_the_exact_transitions(tiny_store: Path, monkeypatch, capsys) -> None:
-    from tawm_data.chains import chains, whole_episodes
-    from tawm_data.resample import Dataset
+    from tawm_data.resampling.chains import chains, whole_episodes
+    from tawm_data.resampling.resample import Dataset
 
     code, out, _ = run_cli(monkeypatch, capsys, tiny_store, "--json")
     report = json.loads(out)

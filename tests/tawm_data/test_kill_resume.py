@@ -8,9 +8,9 @@ import time
 
 import numpy as np
 
-from tawm_data.errors import UserError
-from tawm_data.integrity import check_rows
-from tawm_data.store import Store
+from tawm_data.common.errors import UserError
+from tawm_data.storage.integrity import check_rows
+from tawm_data.storage.store import Store
 
 ARGS = ["--task", "lever-pull-v3", "--episodes", "10", "--episode-length", "0.4s", "--workers", "1", "--seed", "3"]
 KILL_AFTER_EPISODES = (2, 4, 7)

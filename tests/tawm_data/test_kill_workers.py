@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from tawm_data.integrity import verify
-from tawm_data.store import Store
+from tawm_data.storage.integrity import verify
+from tawm_data.storage.store import Store
 from tests.tawm_data.test_kill_resume import _episodes
 
 pytestmark = [pytest.mark.slow, pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="reads /proc")]

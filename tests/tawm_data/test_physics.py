@@ -2,7 +2,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tawm_data.physics import mocap_delta, mocap_path
+from tawm_data.recording.physics import mocap_delta, mocap_path
 
 LOW, HIGH = np.array([-0.2, 0.5, 0.06]), np.array([0.2, 0.7, 0.6])
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from tawm_data.policies import LONG_HOLD, LONG_HOLD_ABOVE, NATIVE_DT, Expert, LongHold
+from tawm_data.recording.policies import LONG_HOLD, LONG_HOLD_ABOVE, NATIVE_DT, Expert, LongHold
 
 
 def _observations(task: str, n: int = 20) -> np.ndarray:

@@ -7,13 +7,13 @@ import torch
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from tawm_data import physics
-from tawm_data.errors import UserError
-from tawm_data.evaluation import StateEvaluator
-from tawm_data.resample import Dataset
-from tawm_data.sampling import DtSampler, SequenceSampler
-from tawm_data.store import Store
-from tawm_data.tasks import PAPER_TASKS, make_env, reset_to_layout
+from tawm_data.common.errors import UserError
+from tawm_data.recording import physics
+from tawm_data.recording.evaluation import StateEvaluator
+from tawm_data.recording.tasks import PAPER_TASKS, make_env, reset_to_layout
+from tawm_data.resampling.resample import Dataset
+from tawm_data.resampling.sampling import DtSampler, SequenceSampler
+from tawm_data.storage.store import Store
 from tests.conftest import record_store
 
 

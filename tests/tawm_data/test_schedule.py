@@ -5,9 +5,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tawm_data.errors import UserError
-from tawm_data.resample import sequence_starts
-from tawm_data.schedule import (
+from tawm_data.common.errors import UserError
+from tawm_data.recording.schedule import (
     PeriodDraw,
     aligned_periods,
     draw_holds,
@@ -15,6 +14,7 @@ from tawm_data.schedule import (
     grid_periods,
     period_of,
 )
+from tawm_data.resampling.resample import sequence_starts
 
 H = 0.0005
 

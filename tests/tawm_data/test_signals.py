@@ -11,9 +11,9 @@ import time
 
 import pytest
 
-from tawm_data.errors import TERMINATED_EXIT, cli_main, on_interrupt
-from tawm_data.integrity import verify
-from tawm_data.store import Store
+from tawm_data.common.errors import TERMINATED_EXIT, cli_main, on_interrupt
+from tawm_data.storage.integrity import verify
+from tawm_data.storage.store import Store
 from tests.tawm_data.test_kill_resume import _episodes
 
 

@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 import zarr
 
-from tawm_data.errors import UserError
-from tawm_data.integrity import check_rows, verify
-from tawm_data.physics import STATE_SPEC
-from tawm_data.store import DATA_KEYS, Store
-from tawm_data.tasks import make_env
+from tawm_data.common.errors import UserError
+from tawm_data.recording.physics import STATE_SPEC
+from tawm_data.recording.tasks import make_env
+from tawm_data.storage.integrity import check_rows, verify
+from tawm_data.storage.store import DATA_KEYS, Store
 from tests.conftest import TINY_LENGTH_S
 
 

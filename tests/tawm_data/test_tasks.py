@@ -3,10 +3,10 @@
 import mujoco
 import pytest
 
-from tawm_data import physics
-from tawm_data.frames import frame_spec
-from tawm_data.recorder import Recorder
-from tawm_data.tasks import make_env
+from tawm_data.recording import physics
+from tawm_data.recording.frames import frame_spec
+from tawm_data.recording.recorder import Recorder
+from tawm_data.recording.tasks import make_env
 
 
 @pytest.mark.parametrize("task", ["sweep-into-v3", "pick-place-v3"])

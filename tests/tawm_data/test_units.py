@@ -1,7 +1,7 @@
 import pytest
 
-from tawm_data.errors import UserError
-from tawm_data.units import format_ms, parse_time, steps_of
+from tawm_data.common.errors import UserError
+from tawm_data.common.units import format_ms, parse_time, steps_of
 
 
 @pytest.mark.parametrize(("text", "seconds"), [("0.5ms", 0.0005), ("12.5ms", 0.0125), ("0.01s", 0.01), ("1e-3s", 0.001)])

@@ -7,7 +7,7 @@ from types import SimpleNamespace
 import pytest
 import torch
 
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 from tawm_models.agent import RunningScale, TDMPC2Learner
 from tawm_models.config import LearnerConfig
 from tests.tawm_models.wm_helpers import TINY, one_thread  # noqa: F401

@@ -12,8 +12,8 @@ import pytest
 import torch
 import tyro
 
-from tawm_data.errors import UserError
-from tawm_data.resample import Dataset
+from tawm_data.common.errors import UserError
+from tawm_data.resampling.resample import Dataset
 from tawm_models.checkpoint import load_checkpoint, load_world_model
 from tawm_models.config import TrainConfig, train_config_from_dict
 from tawm_models.mts3.data import longest_sequence, training_normalisation

@@ -118,8 +118,8 @@ def test_with_all_observations_shown_the_posterior_beats_the_prior(trained):
 
 
 def test_learns_on_a_real_store(small_store):
-    from tawm_data.resample import Dataset
-    from tawm_data.sampling import DtSampler, SequenceSampler
+    from tawm_data.resampling.resample import Dataset
+    from tawm_data.resampling.sampling import DtSampler, SequenceSampler
 
     ds = Dataset.load(small_store)
     split = ds.split(seed=0, stratify=False)  # the split the thresholds below were measured on

@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 from tawm_models.agent import TDMPC2Learner
 from tawm_models.config import LearnerConfig
 from tests.tawm_models.test_agent import _batch, _learner

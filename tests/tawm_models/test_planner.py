@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 from tawm_models.planner import MPPI, MPPIConfig, act_with_policy, warm_start_mean
 
 

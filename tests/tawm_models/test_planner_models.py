@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 from tawm_models.config import ModelConfig
 from tawm_models.planner import MPPI, MPPIConfig
 from tawm_models.planner_models import WorldModelPlanning, adjusted_steps, divides

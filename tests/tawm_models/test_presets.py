@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 from tawm_models.checkpoint import load_world_model
 from tawm_models.config import DtConfig, LearnerConfig, ModelConfig, TrainConfig
 from tawm_models.presets import CONFIGS, _get, apply_config, table

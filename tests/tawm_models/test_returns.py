@@ -7,7 +7,7 @@ from dataclasses import replace
 import pytest
 import torch
 
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 from tawm_models.agent import TDMPC2Learner
 from tawm_models.config import LearnerConfig
 from tawm_models.planner_models import WorldModelPlanning

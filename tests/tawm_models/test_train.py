@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 import torch
 
-from tawm_data.errors import UserError
-from tawm_data.resample import Dataset
+from tawm_data.common.errors import UserError
+from tawm_data.resampling.resample import Dataset
 from tawm_models.agent import TDMPC2Learner
 from tawm_models.checkpoint import load_checkpoint, load_world_model
 from tawm_models.config import DtConfig, LearnerConfig, ModelConfig, TrainConfig

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from tawm_data.errors import UserError
-from tawm_data.resample import Dataset
+from tawm_data.common.errors import UserError
+from tawm_data.resampling.resample import Dataset
 from tawm_models import train as train_module
 from tawm_models.checkpoint import load_checkpoint, other_store_note, save_checkpoint
 from tests.conftest import TINY_SPLIT_ARGS, run_cli

@@ -7,7 +7,7 @@ import itertools
 import pytest
 import torch
 
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 from tawm_models.config import ModelConfig
 from tawm_models.world_model import WorldModel
 from tests.tawm_models.wm_helpers import TINY, one_thread  # noqa: F401

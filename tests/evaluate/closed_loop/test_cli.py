@@ -12,7 +12,7 @@ import pytest
 
 from evaluate.closed_loop.cli import ClosedLoopConfig, run
 from evaluate.closed_loop.report import COLUMNS, stratified_mean_ci
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 from tawm_models.planner import MPPIConfig
 from tests.conftest import TINY_SPLIT
 

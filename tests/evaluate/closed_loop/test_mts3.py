@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from evaluate.closed_loop.cli import ClosedLoopConfig, run
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 from tawm_models.planner import MPPIConfig
 from tests.conftest import TINY_SPLIT
 from tests.tawm_models.mts3_helpers import mts3_cfg

@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from evaluate.closed_loop.select import LINK, SelectConfig, main, score, select
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 from tests.conftest import TINY_SPLIT, run_cli
 
 

@@ -24,8 +24,8 @@ from evaluate.prediction_error.references import (
     Rollout,
     sequence_rows,
 )
-from tawm_data.errors import UserError
-from tawm_data.resample import Dataset
+from tawm_data.common.errors import UserError
+from tawm_data.resampling.resample import Dataset
 
 
 class Truth:

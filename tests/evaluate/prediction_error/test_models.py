@@ -6,8 +6,8 @@ import torch
 
 from evaluate.prediction_error.cli import PredictionErrorConfig, evaluate
 from evaluate.prediction_error.models import LatentModelPredictor, fit_readout, load_models
-from tawm_data.errors import UserError
-from tawm_data.resample import Dataset
+from tawm_data.common.errors import UserError
+from tawm_data.resampling.resample import Dataset
 from tests.conftest import TINY_SPLIT
 
 

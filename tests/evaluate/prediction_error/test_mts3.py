@@ -10,7 +10,7 @@ from evaluate.prediction_error.cli import PredictionErrorConfig, evaluate
 from evaluate.prediction_error.models import load_models
 from evaluate.prediction_error.mts3 import Mts3Predictor
 from evaluate.prediction_error.references import sequence_rows
-from tawm_data.resample import Dataset
+from tawm_data.resampling.resample import Dataset
 from tawm_models.checkpoint import load_checkpoint
 from tests.tawm_models.mts3_helpers import mts3_cfg
 

@@ -13,7 +13,7 @@ import tyro
 
 from evaluate.spectral import cli as spectral
 from evaluate.spectral.config import SpectralConfig
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 
 
 @pytest.fixture(scope="module")

@@ -104,8 +104,8 @@ def test_every_training_run_of_the_committed_profiles_gets_the_split_its_trainer
     import tyro
 
     from tawm_data.collect import CollectConfig, parse_mix
-    from tawm_data.jobs import assign_behaviours
-    from tawm_data.resample import Dataset
+    from tawm_data.recording.jobs import assign_behaviours
+    from tawm_data.resampling.resample import Dataset
     from tawm_models.config import TrainConfig
     from tawm_models.presets import apply_config
 

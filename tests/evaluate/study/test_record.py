@@ -16,7 +16,7 @@ from evaluate.study import runner
 from evaluate.study.cells import marker_file, plan
 from evaluate.study.config import StudyConfig
 from evaluate.study.profiles import DEFAULT, SMOKE
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 
 NEEDED = "closed_loop/ours/tawm-euler/lever-pull-v3/seed0"
 

@@ -213,7 +213,7 @@ def test_no_more_cells_are_in_flight_than_workers(tmp_path, monkeypatch):
     from concurrent.futures import ThreadPoolExecutor
 
     from evaluate.study.cells import Cell
-    from tawm_data import executors
+    from tawm_data.common import executors
 
     submitted, busiest = [], [0]
 

@@ -6,9 +6,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tawm_data.errors import UserError
-from tawm_data.resample import Batch, Dataset
-from tawm_data.units import format_ms
+from tawm_data.common.errors import UserError
+from tawm_data.common.units import format_ms
+from tawm_data.resampling.resample import Batch, Dataset
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from tawm_data.tasks import draw_layout
+from tawm_data.recording.tasks import draw_layout
 
 N_PROBES = 8
 POS_SOURCES = ("xpos", "site_xpos", "geom_xpos")
@@ -77,7 +77,7 @@ class FrameGatherer:
     """Copies the rows a frame needs out of ``mjData`` each step; assembles frames afterwards."""
 
     def __init__(self, spec: FrameSpec, capacity: int, extra: dict[str, list[int]] | None = None) -> None:
-        """``extra``: more rows to copy each step (e.g. :func:`tawm_data.batch_labels.label_rows`)."""
+        """``extra``: more rows to copy each step (e.g. :func:`tawm_data.recording.batch_labels.label_rows`)."""
         self.spec = spec
         self.rows = spec.rows()
         for source, ids in (extra or {}).items():

@@ -15,7 +15,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from tawm_data.physics import STATE_SPEC
+from tawm_data.recording.physics import STATE_SPEC
 
 
 class StateEvaluator:

@@ -16,7 +16,7 @@ from typing import Protocol
 
 import numpy as np
 
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 
 CALIBRATION_TABLE = Path(__file__).with_name("medium_calibration.json")
 KINDS = ("random", "random-ou", "expert", "medium")

@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from tawm_data.resample import Dataset
-from tawm_data.units import format_ms
+from tawm_data.common.units import format_ms
+from tawm_data.resampling.resample import Dataset
 
 EPISODE_CUT = "maximal chains of exact dt-steps within one recorded episode (hold boundaries off the dt grid cut them)"
 

@@ -7,7 +7,7 @@ the last visible end is garbage from an interrupted write and is never read. A s
 aside and renamed into place, so a kill during creation leaves no half-made store at its path.
 
 Readers (``checked=True``, the default for ``mode="r"``) check each array the first time they
-read it: its invariants (tawm_data.invariants) and its sha256 against the manifest, which costs
+read it: its invariants (tawm_data.storage.invariants) and its sha256 against the manifest, which costs
 one hash of bytes that are being decompressed into RAM anyway, and only of the arrays a reader
 uses. Tools that must look at damaged or unfinished stores (verify, inspect, collect --resume)
 open them with ``checked=False``.
@@ -28,8 +28,8 @@ import numpy as np
 import zarr
 from zarr.codecs import ZstdCodec
 
-from tawm_data.errors import UserError
-from tawm_data.invariants import array_problems, meta_problems
+from tawm_data.common.errors import UserError
+from tawm_data.storage.invariants import array_problems, meta_problems
 
 SCHEMA = "tawm-store/1"
 ACTION_SEMANTICS = "velocity-zoh/1"

@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from tawm_data.errors import UserError
-from tawm_data.store import Store
-from tawm_data.units import format_ms, steps_of
+from tawm_data.common.errors import UserError
+from tawm_data.common.units import format_ms, steps_of
+from tawm_data.storage.store import Store
 
 OBS_DIM, FRAME_DIM, ACTION_DIM = 39, 18, 4
 STATIC_STD = 1e-4

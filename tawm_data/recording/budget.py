@@ -12,7 +12,7 @@ import os
 import shutil
 from pathlib import Path
 
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 
 FRAME, ACTION = 18, 4
 DISK_FRACTION = 0.5  # compressed / raw, on the low side of what zstd reaches on recorded stores

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 
 RENDER_MODES = ["rgb_array"]
 DEFAULT_CAMERA, DEFAULT_SIZE = "corner2", (480, 480)

@@ -6,7 +6,7 @@ Shapes (``--shape``):
 - ``transitions`` (d4rl): one row per exact transition at Δt, ``next_observations`` beside
   ``observations``; rows of a chain are consecutive and ``timeouts`` marks each chain's last one.
 - ``chains`` (minari, d4rl): every exact transition, grouped into maximal chains
-  (:mod:`tawm_data.chains`); each chain is one episode.
+  (:mod:`tawm_data.resampling.chains`); each chain is one episode.
 - ``episodes`` (minari, d4rl): only the recorded episodes that are one chain from their reset to
   their end at Δt (a store recorded with ``--schedule grid`` has one per episode at its period);
   each starts at the reset of the store episode whose seed it carries.
@@ -18,7 +18,7 @@ episode-based loader (d3rlpy's ``MDPDataset``, D4RL's ``qlearning_dataset``) get
 
 from __future__ import annotations
 
-from tawm_data.chains import EPISODE_CUT
+from tawm_data.resampling.chains import EPISODE_CUT
 
 SHAPES = ("transitions", "chains", "episodes")
 DEFAULT_SHAPE = {"d4rl": "transitions", "minari": "chains"}

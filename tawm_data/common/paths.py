@@ -6,7 +6,7 @@ from __future__ import annotations
 import tempfile
 from pathlib import Path
 
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 
 
 def check_writable(path: Path, flag: str = "--out", folder: bool = True) -> None:

@@ -14,7 +14,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 
 PAPER_TASKS = (
     "assembly-v3",

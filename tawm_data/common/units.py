@@ -10,7 +10,7 @@ from typing import Annotated
 
 import tyro
 
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 
 _TIME_RE = re.compile(r"^\s*([-+]?[0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(ms|s)\s*$")
 

@@ -31,7 +31,7 @@ from collections.abc import Iterator
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from urllib.parse import urlsplit
 
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 
 CONNECT_TIMEOUT_S = 5.0  # a scheduler that does not answer in this long is reported unreachable
 _PR_SET_PDEATHSIG = 1

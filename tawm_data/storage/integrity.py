@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from tawm_data.errors import UserError
-from tawm_data.invariants import array_problems, meta_problems
-from tawm_data.store import DATA_KEYS, META_KEYS, Store
+from tawm_data.common.errors import UserError
+from tawm_data.storage.invariants import array_problems, meta_problems
+from tawm_data.storage.store import DATA_KEYS, META_KEYS, Store
 
 
 def check_rows(store: Store, rows: dict[str, np.ndarray]) -> list[str]:

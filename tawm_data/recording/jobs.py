@@ -18,11 +18,11 @@ import mujoco
 import numpy as np
 from tqdm import tqdm
 
-from tawm_data import provenance
-from tawm_data.executors import executor
-from tawm_data.integrity import seal
-from tawm_data.physics import STATE_SPEC
-from tawm_data.store import Layout, Store
+from tawm_data.common import provenance
+from tawm_data.common.executors import executor
+from tawm_data.recording.physics import STATE_SPEC
+from tawm_data.storage.integrity import seal
+from tawm_data.storage.store import Layout, Store
 
 
 @dataclass(frozen=True)
@@ -63,9 +63,9 @@ _RECORDERS: dict[tuple[str, float], Any] = {}
 
 def recorder_for(task: str, physics_dt: float) -> Any:
     """This process's recorder for (task, h), built once (env, frame spec)."""
-    from tawm_data.frames import frame_spec
-    from tawm_data.recorder import Recorder
-    from tawm_data.tasks import make_env
+    from tawm_data.recording.frames import frame_spec
+    from tawm_data.recording.recorder import Recorder
+    from tawm_data.recording.tasks import make_env
 
     key = (task, physics_dt)
     if key not in _RECORDERS:
@@ -91,7 +91,7 @@ def _open_or_create(task: str, path: Path, cfg: Any) -> Store:
         return store
     rec = recorder_for(task, cfg.physics_dt)
     env = rec.env
-    from tawm_data.policies import medium_recipe
+    from tawm_data.recording.policies import medium_recipe
 
     attrs = {
         "task": task,

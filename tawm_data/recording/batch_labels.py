@@ -28,7 +28,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from tawm_data.physics import STATE_SPEC
+from tawm_data.recording.physics import STATE_SPEC
 
 # Meta-World's tolerance() sigmoids at value 0.1 at the margin, with its scale expressions.
 _LONG_TAIL_SCALE, _GAUSSIAN_SCALE = np.sqrt(1 / 0.1 - 1), np.sqrt(-2 * np.log(0.1))
@@ -304,7 +304,7 @@ def _assembly(env: Any, r: Rows) -> tuple[np.ndarray, np.ndarray]:
 
 def _sweep_caging(env: Any, r: Rows, obj_radius: float) -> np.ndarray:
     """SawyerSweepIntoGoalEnvV3._gripper_caging_reward. Its ``init_*_pad`` are live views of the
-    pads' current positions (see tawm_data.evaluation), so the margins use the current pads."""
+    pads' current positions (see tawm_data.recording.evaluation), so the margins use the current pads."""
     pad_margin, grip_margin, xz_margin = 0.05, obj_radius + 0.005, 0.01
     left = r.left_pad if _is_live(env, env.init_left_pad) else np.broadcast_to(env.init_left_pad, r.left_pad.shape)
     right = r.right_pad if _is_live(env, env.init_right_pad) else np.broadcast_to(env.init_right_pad, r.right_pad.shape)
@@ -371,7 +371,7 @@ def batch_label(task: str, env: Any, states: np.ndarray, frames: np.ndarray, act
     """Reward and success for arriving at each row (NaN/False at row 0), or None for a task
     without a twin (or not on Meta-World's v2 reward), which then takes the per-row path.
 
-    ``gatherer``: the recorder's :class:`~tawm_data.frames.FrameGatherer`, built with
+    ``gatherer``: the recorder's :class:`~tawm_data.recording.frames.FrameGatherer`, built with
     :func:`label_rows` as its extra rows; without it each row's state is set again.
     """
     if task not in BATCH_LABELS or getattr(env, "reward_function_version", None) != "v2":

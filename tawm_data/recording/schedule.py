@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 
 SCHEDULES = ("mixed", "aligned", "loguniform", "grid", "fixed", "period")
 PERIOD_DRAWS = ("loguniform", "uniform", "choice")

@@ -1,6 +1,6 @@
 """Record one episode at physics step h, driving MuJoCo directly (docs/design.md §2-§4).
 
-Per physics step the loop (:func:`tawm_data.physics.hold`, the stepping the ``tawm/<task>`` env
+Per physics step the loop (:func:`tawm_data.recording.physics.hold`, the stepping the ``tawm/<task>`` env
 shares) does only C calls and copies: ``mj_getState`` into the row, set the precomputed mocap
 target, ``mj_step``, and the frame gathers (after ``mj_step`` the kinematics in
 ``mjData`` are those of the state the step started from, i.e. the row just saved).
@@ -15,13 +15,13 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from tawm_data import physics
-from tawm_data.batch_labels import batch_label, label_rows
-from tawm_data.evaluation import StateEvaluator, observation
-from tawm_data.frames import FrameGatherer, FrameSpec
-from tawm_data.policies import MediumRecipe, design_kind, make_policy
-from tawm_data.schedule import PeriodDraw, episode_holds
-from tawm_data.tasks import NATIVE_CONTROL_DT, draw_layout, start_episode
+from tawm_data.recording import physics
+from tawm_data.recording.batch_labels import batch_label, label_rows
+from tawm_data.recording.evaluation import StateEvaluator, observation
+from tawm_data.recording.frames import FrameGatherer, FrameSpec
+from tawm_data.recording.policies import MediumRecipe, design_kind, make_policy
+from tawm_data.recording.schedule import PeriodDraw, episode_holds
+from tawm_data.recording.tasks import NATIVE_CONTROL_DT, draw_layout, start_episode
 
 
 @dataclass
@@ -161,7 +161,7 @@ class Recorder:
         nine paper tasks' rewards read the simulator and the current frame, not the
         previous-frame block, so a transition at any Δt ending at row j has this label
         (``tests/tawm_data/test_resample.py`` checks it against the derived observations).
-        The paper's nine tasks take a vectorised twin of their reward (:mod:`tawm_data.batch_labels`),
+        The paper's nine tasks take a vectorised twin of their reward (:mod:`tawm_data.recording.batch_labels`),
         from the rows ``gatherer`` copied while stepping when it was built with their label rows.
         """
         if gatherer is not None and not gatherer.copies(label_rows(self.task, self.env)):

@@ -14,7 +14,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from tawm_data.tasks import NATIVE_CONTROL_DT
+from tawm_data.recording.tasks import NATIVE_CONTROL_DT
 
 MOCAP_QUAT = np.array([1.0, 0.0, 1.0, 0.0])
 STATE_SPEC = int(

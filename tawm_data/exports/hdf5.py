@@ -1,6 +1,6 @@
 """HDF5 exports with h5py: D4RL-style transitions at Δt, and the whole store with its reverse import.
 
-D4RL layout (one file; what a row is depends on ``--shape``, see :mod:`tawm_data.export_layout`;
+D4RL layout (one file; what a row is depends on ``--shape``, see :mod:`tawm_data.exports.layout`;
 chains back to back as in D4RL's own files so that ``timeouts`` marks where one exported episode
 ends): ``observations``, ``actions``, ``rewards``, ``terminals``, ``timeouts``,
 ``next_observations`` (float32 / bool), ``dt`` (seconds, float64), ``infos/success`` (of the next
@@ -22,12 +22,12 @@ import h5py
 import numpy as np
 import zarr
 
-from tawm_data.chains import chains, whole_episodes
-from tawm_data.errors import UserError
-from tawm_data.export_layout import describe
-from tawm_data.resample import ACTION_DIM, OBS_DIM, Dataset
-from tawm_data.store import DATA_KEYS, META_CHUNK, META_KEYS, ROW_CHUNK, Layout, Store
-from tawm_data.units import format_ms
+from tawm_data.common.errors import UserError
+from tawm_data.common.units import format_ms
+from tawm_data.exports.layout import describe
+from tawm_data.resampling.chains import chains, whole_episodes
+from tawm_data.resampling.resample import ACTION_DIM, OBS_DIM, Dataset
+from tawm_data.storage.store import DATA_KEYS, META_CHUNK, META_KEYS, ROW_CHUNK, Layout, Store
 
 STORE_FORMAT = "tawm-store-hdf5/1"
 # gzip is the filter every HDF5 reader has; level 1 with shuffle is fast and still shrinks floats.
@@ -56,7 +56,7 @@ def _rows(start: np.ndarray, steps: np.ndarray, k: int, final: bool) -> tuple[np
 
 def write_d4rl(ds: Dataset, ks: list[int], path: Path, min_steps: int, prov: dict[str, Any],
                shape: str = "transitions") -> str:
-    """Rows of ``shape`` (tawm_data.export_layout) at every k of ``ks`` in one D4RL-style HDF5 file."""
+    """Rows of ``shape`` (tawm_data.exports.layout) at every k of ``ks`` in one D4RL-style HDF5 file."""
     final = shape != "transitions"
     parts = [(k, *_rows(*selected_chains(ds, k, shape, min_steps), k, final)) for k in ks]
     n = sum(len(rows) for _, rows, _ in parts)

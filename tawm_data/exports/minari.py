@@ -22,11 +22,11 @@ from typing import Any
 
 import numpy as np
 
-from tawm_data.chains import chain_rows
-from tawm_data.errors import UserError
-from tawm_data.export_layout import describe
-from tawm_data.resample import ACTION_DIM, OBS_DIM, Dataset
-from tawm_data.units import format_ms
+from tawm_data.common.errors import UserError
+from tawm_data.common.units import format_ms
+from tawm_data.exports.layout import describe
+from tawm_data.resampling.chains import chain_rows
+from tawm_data.resampling.resample import ACTION_DIM, OBS_DIM, Dataset
 
 
 def require_minari() -> None:
@@ -103,7 +103,7 @@ def write_minari(ds: Dataset, ks: list[int], root: Path, min_steps: int, prov: d
     import gymnasium as gym
     import minari
 
-    from tawm_data.export_hdf5 import selected_chains
+    from tawm_data.exports.hdf5 import selected_chains
 
     obs_space = gym.spaces.Box(-np.inf, np.inf, shape=(OBS_DIM,), dtype=np.float32)
     act_space = gym.spaces.Box(-1.0, 1.0, shape=(ACTION_DIM,), dtype=np.float32)

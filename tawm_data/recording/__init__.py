@@ -1,0 +1,1 @@
+"""The recorder: tasks, physics stepping, policies, hold schedules, labels, frames, parallel jobs."""

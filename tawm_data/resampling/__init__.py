@@ -1,0 +1,1 @@
+"""Exact resampling of a store to any Δt: datasets, samplers, chains."""
