@@ -78,3 +78,34 @@ def test_no_import_circles() -> None:
 
 def test_the_checker_sees_a_circle() -> None:
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+
+
+BOTTOM = "tawm_data.common"
+
+
+def _room(module: str) -> str:
+    """The room of a tawm_data module: its subpackage, or ``tawm_data`` for the top-level commands."""
+    parts = module.split(".")
+    return ".".join(parts[:2]) if len(parts) > 1 and (ROOT / "tawm_data" / parts[1]).is_dir() else "tawm_data"
+
+
+def _room_imports() -> dict[str, set[str]]:
+    edges = _imports(_modules())
+    rooms: dict[str, set[str]] = {}
+    for m, ns in edges.items():
+        if m.split(".")[0] == "tawm_data":
+            here = rooms.setdefault(_room(m), set())
+            here |= {_room(n) for n in ns if n.split(".")[0] == "tawm_data"} - {_room(m)}
+    return rooms
+
+
+def test_tawm_data_has_rooms_and_a_bottom_one() -> None:
+    assert {BOTTOM, "tawm_data.storage", "tawm_data.recording", "tawm_data.envs"} <= set(_room_imports())
+
+
+def test_the_bottom_room_imports_no_other_room() -> None:
+    assert _room_imports()[BOTTOM] == set()
+
+
+def test_no_two_rooms_import_each_other() -> None:
+    assert _cycles(_room_imports()) == []
