@@ -1,10 +1,8 @@
 """``python -m tawm_data.calibrate``: calibrate the medium behaviour per task by measurement.
 
-For each task, the expert's action noise (random segments at a fixed rate) is bisected on
-[0, 2] until the measured success rate falls into [30 %, 60 %] (at most six measurements); the
-level closest to 45 % is written to ``tawm_data/recording/medium_calibration.json`` with every level
-measured, so how the medium behaviour was made is on record. Success is read on Meta-World's native 12.5 ms
-grid, with the recorder's default schedule at the given h.
+Per task the expert's action noise is bisected on [0, 2] until success falls in [30 %, 60 %] (at
+most six measurements, on Meta-World's native 12.5 ms grid); the level closest to 45 % and every
+level measured go to ``tawm_data/recording/medium_calibration.json``.
 """
 
 from __future__ import annotations

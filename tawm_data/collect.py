@@ -36,24 +36,17 @@ class CollectConfig:
     task: list[str] = field(default_factory=lambda: list(DEFAULT_TASKS))
     """Meta-World v3 task names. With several, --out is a folder with one <task>.zarr each."""
     policy: str = "mix"
-    """Behaviour: random, random-ou (temporally correlated), expert, medium, checkpoint:PATH (a
-    trained model's policy prior, e.g. a half-trained agent), or mix (see --mix)."""
+    """Behaviour: random, random-ou, expert, medium, checkpoint:PATH (a model's policy prior) or mix."""
     mix: str = "random=0.1,medium=0.2,expert=0.7"
     """With --policy mix: episode fractions per behaviour (default: the paper's MTS3 data)."""
     episodes: int = 100
-    """Episodes per task. 100 gives the trainer's stratified 74/6/20 split: a test split of 20
-    episodes holding every behaviour kind (2 random, 4 medium, 14 expert) and 6 validation
-    episodes to select checkpoints on. Issue 13's learning curve (lever-pull, time-aware, 500
-    updates): held-out model loss 0.126 / 0.079 / 0.053 with 12 / 37 / 74 training episodes, still
-    falling, so more helps; 100 is what one task costs to record inside the main job's budget
-    (1.25 M rows at h = 0.5 ms: lever-pull 47 s on 2 idle cores with the vectorised labels, about
-    2 minutes before them)."""
+    """Episodes per task; 100 gives the trainer's stratified 74/6/20 split (docs/decisions.md)."""
     physics_dt: Seconds = 0.0005
     """Physics step h, in [0.5ms, 2.5ms]."""
     episode_length: Seconds = 6.25
     """Simulated duration of an episode (default: Meta-World's 500 steps x 12.5 ms)."""
     schedule: str = "aligned"
-    """Hold schedule: aligned, mixed, loguniform, grid, fixed or period (tawm_data.recording.schedule; README "Recording")."""
+    """Hold schedule: aligned, mixed, loguniform, grid, fixed or period (tawm_data.recording.schedule)."""
     max_hold: Seconds = 0.05
     """Longest hold (control period) drawn by the schedule; fixed: every hold."""
     min_hold: Seconds = 0.01
@@ -63,8 +56,7 @@ class CollectConfig:
     periods: SecondsList = field(default_factory=list)
     """The periods of --period-draw choice, each equally likely."""
     decisions: int = 0
-    """Decisions per episode for the one-period schedules (period, fixed, grid); 0: --episode-length
-    alone. An episode lasts max(decisions x period, --episode-length)."""
+    """Decisions per episode of period, fixed, grid; an episode lasts max(decisions x period, --episode-length)."""
     stop_on_success: bool = False
     """End an episode at its first success (on the native 12.5 ms grid)."""
     seed: int = 0

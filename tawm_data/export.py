@@ -1,30 +1,11 @@
 """``python -m tawm_data.export STORE --dt 10ms --format {minari,d4rl,hdf5} --out PATH``.
 
-- ``minari``: one Minari dataset per Δt under the folder ``--out`` (a ``MINARI_DATASETS_PATH``),
-  id ``mw-<task>/dt-<Δt>-v0`` (no dots: ``2.5ms`` is written ``2p5ms``); needs the minari extra.
-- ``d4rl``: one HDF5 file (``observations, actions, rewards, terminals, timeouts,
-  next_observations, infos/success, infos/episode, infos/row, dt``); ``--shape transitions`` (the
-  default) has a row per exact transition, ``--shape chains``/``episodes`` a row per observation of
-  each exported episode, final observation included, as d3rlpy's ``MDPDataset`` and D4RL's
-  ``qlearning_dataset`` read episodes (tawm_data.exports.layout; README "Loading exports").
-- ``hdf5``: the whole store (every row of every array, root attributes) in one HDF5 file;
-  ``--import-hdf5 FILE --out STORE.zarr`` turns such a file back into a store.
-
-How episodes are cut at Δt (minari and d4rl). A recorded episode holds each action for a drawn
-number of physics steps, so at Δt = k·h it is not one chain of Δt-steps: a step (i, i+k) is exact
-only inside one hold segment (docs/design.md §5). An exported episode is a *maximal chain* of exact
-Δt-steps i, i+k, i+2k, ... within one recorded episode; it ends where the next step would cross a
-hold boundary that is off the Δt grid, or at the recording's end. Every exact transition at Δt is
-in exactly one chain (chains of different phases i mod k may overlap in time). Chains end by
-truncation (``truncations``/``timeouts`` true on their last step), never by termination:
-Meta-World tasks have no terminal states. ``--min-steps`` drops chains shorter than that;
-``--shape episodes`` keeps only the chains that are whole recorded episodes. With its summary the
-command prints per Δt how many transitions sit in chains of each length (``inspect`` shows the
-same table before any export).
-
-Bad input (unknown format, Δt <= 0 or longer than the episodes, an empty store, a store that
-fails verification, an output that exists) is refused in one line before anything is written;
-the output is written under a temporary name and renamed into place only when complete.
+``minari`` writes one dataset per Δt (id ``mw-<task>/dt-<Δt>-v0``, ``2.5ms`` as ``2p5ms``), ``d4rl``
+one HDF5 file of transitions or of episodes (tawm_data.exports.layout), ``hdf5`` the whole store,
+which ``--import-hdf5`` turns back into one. An exported episode is a maximal chain of exact
+Δt-steps within one recorded episode (docs/design.md §5, tawm_data.resampling.chains), ending by
+truncation, never termination. Bad input is refused in one line before anything is written; the
+output is renamed into place only when complete.
 """
 
 from __future__ import annotations
@@ -88,8 +69,7 @@ class ExportConfig:
     min_steps: int = 1
     """minari/d4rl: drop chains of fewer Δt-steps than this (1 keeps every exact transition)."""
     shape: str = ""
-    """minari/d4rl: transitions (d4rl's default: a row per transition), chains (minari's default:
-    every chain an episode), or episodes (only recorded episodes whole at Δt: --schedule fixed or grid)."""
+    """minari/d4rl: transitions (d4rl's default), chains (minari's default) or episodes (whole ones)."""
 
 
 def provenance(ds: Dataset) -> dict[str, Any]:

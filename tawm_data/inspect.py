@@ -1,11 +1,9 @@
 """``python -m tawm_data.inspect STORE [--json]``: what a store holds, per Δt, and whether it verifies.
 
-Per Δt on a grid (default: the hold schedules' grid, 0.5 to 50 ms with the fixed-Δt baseline's
-12.5 and 25 ms; values h does not divide are skipped) it counts the exact transitions and the exact
-sequences of ``--length`` observations (docs/design.md §5), how the transitions fall into chains and
-whole episodes, and, where most chains are one step long, which store to record for a fixed-rate
-agent; then the episodes (policy mix, success, hold schedules), h, task, versions, and the verdict
-of :func:`tawm_data.storage.integrity.verify`. A store that fails it exits with status 1, as ``verify`` does.
+Per Δt (default: the hold schedules' grid) it counts exact transitions and sequences
+(docs/design.md §5), chains and whole episodes, with advice for a fixed-rate agent; then the
+episodes, h, task, versions and the verdict of :func:`tawm_data.storage.integrity.verify` (exit 1
+if it fails).
 """
 
 from __future__ import annotations

@@ -1,20 +1,10 @@
-"""Where independent jobs run: this process, local worker processes, or a Dask cluster.
+"""Where independent jobs run: inline (``workers <= 1``), local processes, or a Dask cluster.
 
-The recorder (episodes), the closed loop (cells) and any study built on them submit pure
-functions of their arguments to :func:`executor`, so results never depend on where a job ran:
-
-    with executor(scheduler=None, workers=2) as pool:
-        futures = [pool.submit(fn, job) for job in jobs]
-
-``workers <= 1`` runs each job inline, in this process (no pickling; easy to debug and profile);
-``workers > 1`` uses a :class:`concurrent.futures.ProcessPoolExecutor`; a ``scheduler`` address
-(``tcp://host:8786``) uses that Dask cluster's workers through ``distributed``'s
-:class:`~concurrent.futures.Executor` (the ``dask`` extra).
-
-Local workers end with their parent, however it ends: on Linux the kernel kills them when it
-dies (``PR_SET_PDEATHSIG``), elsewhere (and as a backstop) a thread in each worker exits when its
-parent is gone. They ignore Ctrl-C, which the parent handles; a parent leaving the pool on an
-exception kills them instead of waiting for their running jobs.
+The recorder and the closed loop submit pure functions to :func:`executor`
+(``with executor(scheduler=None, workers=2) as pool: pool.submit(fn, job)``), so results never
+depend on where a job ran; a ``scheduler`` address (``tcp://host:8786``) needs the ``dask`` extra.
+Local workers die with their parent (``PR_SET_PDEATHSIG``, and a watcher thread), ignore Ctrl-C,
+and are killed when the parent leaves the pool on an exception.
 """
 
 from __future__ import annotations

@@ -1,15 +1,8 @@
-"""Gymnasium environments for every Meta-World v3 task under either protocol.
+"""Gymnasium environments for every Meta-World v3 task: ``tawm/<task>`` (docs/design.md's
+protocol, any ``dt`` = k·``physics_dt``) and ``tawm-paper/<task>`` (the TAWM authors' stepping).
 
-- ``tawm/<task>`` (:class:`tawm_data.envs.ours.TawmEnv`): docs/design.md's protocol, any
-  control period ``dt`` = k·``physics_dt`` (seconds), episodes of ``duration`` seconds.
-- ``tawm-paper/<task>`` (:class:`tawm_data.envs.paper.PaperEnv`): the TAWM authors' stepping of
-  Meta-World's ``env.step`` at the paper's ``paper_dt``.
-
-Gymnasium >= 1.0 has no plugin entry points (its ``gymnasium.envs`` hook was removed), so the ids
-exist once this module is imported: ``gymnasium.make("tawm_data.envs:tawm/lever-pull-v3",
-dt=0.025, physics_dt=0.0005)`` imports it (Gymnasium's ``module:id`` form), as does
-``import tawm_data.envs``; an env spec from here (a Minari dataset's) names its entry point by
-path, so ``gymnasium.make(spec)`` needs no import at all.
+Gymnasium >= 1.0 has no plugin entry points, so the ids exist once this module is imported:
+``gymnasium.make("tawm_data.envs:tawm/lever-pull-v3", dt=0.025)`` imports it.
 """
 
 from __future__ import annotations

@@ -1,15 +1,8 @@
 """What both protocols' Gymnasium environments share: the Meta-World env, spaces, seeded layouts.
 
-An episode's layout is drawn by Meta-World's own sampler from ``self.np_random``, the generator
-Gymnasium seeds in ``reset(seed=s)``: it is ``np.random.default_rng(s)``'s stream, the same one the
-recorder draws a stored episode's layout from (``Recorder.record(seed)``), so ``reset(seed=s)``
-rebuilds the layout of the store's episode with ``meta/seed`` s, and the closed loop's episode i
-of evaluation seed e is ``reset(seed=episode_seed(e, task, i))`` (``tawm_data.recording.jobs``).
-
-As Gymnasium users expect: observations are float32 (the stores' and exports' dtype: docs/design.md
-§3), ``dt`` is the control period, ``spec.max_episode_steps`` is the episode's length in agent steps,
-``render_mode="rgb_array"`` renders headless with MuJoCo's renderer, and a NaN or infinite action is
-refused in one line.
+``reset(seed=s)`` draws the layout from ``np.random.default_rng(s)``'s stream, as the recorder
+does, so it rebuilds the store's episode with ``meta/seed`` s. Observations are float32 (docs/design.md
+§3), ``dt`` is the control period, ``spec.max_episode_steps`` the episode's agent steps.
 """
 
 from __future__ import annotations

@@ -1,12 +1,8 @@
 """Meta-World under docs/design.md's protocol as a Gymnasium env: ``tawm/<task>``.
 
-Physics step h (``physics_dt``) fixed; control period Δt = k·h (``dt``); one agent step holds the
-clipped action for k physics steps with the recorder's stepping (docs/design.md §2: the hand
-target moves ``a/100 · h/12.5 ms`` per physics step). The observation is Meta-World's 39-D one
-computed at the state reached (frame, the frame Δt earlier, goal; docs/design.md §3), not clipped
-to the observation space (the store does not clip either). Reward and success are Meta-World's
-``evaluate_state`` at the end of the window. An episode lasts ``duration`` seconds, i.e.
-⌊duration / Δt⌋ agent steps, then ``truncated`` is true; Meta-World has no terminal states.
+One agent step holds the clipped action for k physics steps of h (``dt`` = k·``physics_dt``) with the
+recorder's stepping (§2); the observation is Meta-World's 39-D one at the state reached (§3),
+reward and success ``evaluate_state`` there. After ``duration`` seconds the episode is truncated.
 """
 
 from __future__ import annotations

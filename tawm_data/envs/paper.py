@@ -1,16 +1,9 @@
-"""Meta-World under the TAWM authors' protocol (arXiv:2506.08441's code) as a Gymnasium env:
-``tawm-paper/<task>``, ``protocol = "tawm-paper"``.
+"""Meta-World under the TAWM authors' protocol (arXiv:2506.08441's code): ``tawm-paper/<task>``.
 
-The authors wrap Meta-World's own ``env.step``. A wrapper step is 2 native ``env.step`` calls
-(frame_skip 5 each, the hand target moved ``a/100`` per call whatever the timestep; reward summed
-over the two, as TD-MPC2's wrapper). An agent step at the paper's Δt (``paper_dt``) runs, with one
-action, one wrapper step at MuJoCo timestep Δt₀ = Δt mod 2.5 ms (when positive) and then
-⌊Δt / 2.5 ms⌋ wrapper steps at 2.5 ms: 10·Δt of physics (the control period, docs/design.md §1).
-Its reward is the last wrapper step's; its observation and success are Meta-World's from the last
-``env.step``. Reset is the wrapper's: Meta-World's reset, then one ``env.step`` of zeros whose
-observation the agent does not see. An episode is ``n_steps`` agent steps, then ``truncated``.
-``warmup`` zero-action wrapper steps after the reset (kept in ``warmup_obs``/``warmup_act``) give a
-history model the authors' MTS3 warm-up of 2·H steps at the default Δt.
+An agent step at ``paper_dt`` runs one wrapper step (2 native ``env.step`` calls) at MuJoCo timestep
+Δt mod 2.5 ms, when positive, then ⌊Δt / 2.5 ms⌋ wrapper steps at 2.5 ms (docs/design.md §7); its
+reward is the last wrapper step's. Reset is the wrapper's (one hidden zero ``env.step``); ``warmup``
+zero-action wrapper steps give a history model the authors' MTS3 warm-up.
 """
 
 from __future__ import annotations

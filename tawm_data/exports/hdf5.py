@@ -1,15 +1,9 @@
 """HDF5 exports with h5py: D4RL-style transitions at Δt, and the whole store with its reverse import.
 
-D4RL layout (one file; what a row is depends on ``--shape``, see :mod:`tawm_data.exports.layout`;
-chains back to back as in D4RL's own files so that ``timeouts`` marks where one exported episode
-ends): ``observations``, ``actions``, ``rewards``, ``terminals``, ``timeouts``,
-``next_observations`` (float32 / bool), ``dt`` (seconds, float64), ``infos/success`` (of the next
-observation), ``infos/episode`` and ``infos/row`` (recorded episode and store row of the
-observation); root attributes say what a row is, how episodes are cut, the observation layout and
-the key to split on, and carry the provenance as JSON.
-
-Store layout: ``data/<key>`` (visible rows) and ``meta/<key>`` (visible episodes) for every
-array of the store, strings as UTF-8, and the root attributes as JSON in ``store_attrs``.
+A D4RL file holds ``observations``, ``actions``, ``rewards``, ``terminals``, ``timeouts``,
+``next_observations``, ``dt`` and ``infos/{success,episode,row}``, chains back to back
+(:mod:`tawm_data.exports.layout`), with the provenance as JSON attributes. A store file holds every
+``data/<key>`` and ``meta/<key>`` and the root attributes in ``store_attrs``.
 """
 
 from __future__ import annotations

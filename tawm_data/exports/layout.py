@@ -1,19 +1,9 @@
-"""What a row of an export is, how its episodes are cut, what to split on: written into every
-export's attributes (HDF5) or metadata (Minari), and in the README.
+"""What a row of an export is, how its episodes are cut, what to split on (``--shape``).
 
-Shapes (``--shape``):
-
-- ``transitions`` (d4rl): one row per exact transition at Δt, ``next_observations`` beside
-  ``observations``; rows of a chain are consecutive and ``timeouts`` marks each chain's last one.
-- ``chains`` (minari, d4rl): every exact transition, grouped into maximal chains
-  (:mod:`tawm_data.resampling.chains`); each chain is one episode.
-- ``episodes`` (minari, d4rl): only the recorded episodes that are one chain from their reset to
-  their end at Δt (a store recorded with ``--schedule grid`` has one per episode at its period);
-  each starts at the reset of the store episode whose seed it carries.
-
-In d4rl's ``chains``/``episodes`` files the rows are an episode's L+1 observations: the last row
-holds the final observation (``timeouts`` true, zero action and reward as placeholders), so an
-episode-based loader (d3rlpy's ``MDPDataset``, D4RL's ``qlearning_dataset``) gets all L transitions.
+``transitions`` (d4rl): a row per exact transition at Δt; ``chains``: every maximal chain
+(:mod:`tawm_data.resampling.chains`) an episode; ``episodes``: only the recorded episodes whole at
+Δt. In d4rl's chains/episodes files an episode's last row holds its final observation, so an
+episode-based loader gets all L transitions. Written into every export's attributes.
 """
 
 from __future__ import annotations

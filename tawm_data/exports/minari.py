@@ -1,14 +1,8 @@
 """Minari datasets from a store: one per Δt (Minari assumes one rate), episodes cut into chains.
 
-Written with Minari's own ``create_dataset_from_buffers`` so that ``minari.load_dataset(id)``
-(with ``MINARI_DATASETS_PATH`` pointed at the output folder) and ``MinariDataset(path)`` read it.
-The dataset's env spec is ``tawm/<task>`` at the exported Δt and the store's h, so
-``recover_environment()`` returns the env that produced the data; an episode that starts at a
-recorded reset carries that episode's seed, and ``env.reset(seed=...)`` plus its actions replays it.
-Each episode buffer holds L+1 observations (39-D, as an agent at period Δt sees them), L actions,
-rewards, terminations (all false), truncations (true on the last step) and per-observation infos
-``success``, ``episode`` (recorded episode id) and ``row`` (store row), so every sample can be
-traced back to the store.
+Written with Minari's ``create_dataset_from_buffers``; the env spec is ``tawm/<task>`` at the Δt
+and the store's h, so ``recover_environment()`` returns the env that produced the data. Each
+episode carries its seed and per-observation infos ``success``, ``episode`` and ``row``.
 """
 
 from __future__ import annotations

@@ -1,23 +1,10 @@
-"""Meta-World's reward and success for a whole episode at once (docs/design.md §3, issue 17).
+"""Meta-World's reward and success for a whole episode at once (docs/design.md §3).
 
-``evaluate_state`` costs ~160 µs a row in Python (four ``tolerance`` calls, norms, property
-lookups), 80 % of a recording. For the paper's nine tasks (the defaults among them) this module
-computes the same v2 reward formulas over arrays of the positions they read: the recorder copies
-those (finger and task sites, pads) while it steps, as it does the frame's rows;
-:meth:`Rows.from_states` instead sets each row's state and runs ``mj_kinematics`` (the positions
-are kinematic; ``mj_forward`` computes them the same way first). Equality with ``evaluate_state`` at every row, in float64, is tested in
-``tests/tawm_data/test_batch_labels.py``; other tasks keep the per-row path.
-
-Three details make the arrays agree bit for bit with Meta-World's scalar code:
-
-- It squares NumPy/Python scalars (``(x * scale) ** 2``), which calls C ``pow``; ``pow(x, 2)`` is
-  not always ``x * x`` rounded (173–181 of 200 000 random doubles on the development machines),
-  so ``_pow2`` calls the same ``pow`` per element, neither ``np.square`` nor ``np.power``, whose
-  array loop is SIMD on AVX-512 CPUs (there it rounds as ``x * x``).
-- ``np.linalg.norm`` of a vector is ``sqrt(x.dot(x))`` through BLAS, whose summation order may
-  depend on the CPU, so ``_norm`` calls the same ``dot`` per row.
-- The caging term (handle-pull, basketball, hammer, pick-out-of-hole, assembly) is float32
-  arithmetic on some rows (see :func:`_caging_base`).
+For the paper's nine tasks this computes the v2 reward formulas over arrays of the positions the
+recorder copies while stepping, equal to ``evaluate_state`` at every row in float64
+(``tests/tawm_data/test_batch_labels.py``); other tasks keep the per-row path. To agree bit for bit:
+squares go through C ``pow`` per element (:func:`_pow2`), norms through the same ``dot`` per row
+(:func:`_norm`), and the caging term is float32 where Meta-World's is (:func:`_caging_base`).
 """
 
 from __future__ import annotations

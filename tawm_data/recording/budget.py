@@ -1,9 +1,7 @@
-"""Will a collection fit? Its size on disk and in memory, estimated before anything is written.
+"""Will a collection fit? Lower bounds of its size on disk and in memory, before anything is written.
 
-The estimates are lower bounds, so a refusal is certain to be right: bytes per row are the
-store's own dtypes (docs/design.md §4), on disk at half their size (zstd keeps about two thirds
-of them on the recorded stores), and in memory each in-flight episode is counted three times (the
-worker's arrays, their pickled copy, the writer's copy) plus the plan of every episode job.
+Rows are the store's dtypes (docs/design.md §4) at half their size on disk; in memory each
+in-flight episode counts three times (worker, pickle, writer) plus every episode job's plan.
 """
 
 from __future__ import annotations

@@ -1,10 +1,7 @@
 """Meta-World's reward and success at a stored state (docs/design.md §3).
 
-A transition's reward and success are ``evaluate_state(obs', a)`` with the simulator at the end
-state: we set the state, run ``mj_forward`` as Meta-World's ``step`` does after stepping, and
-call the env's own function. This must happen on ``env.data`` itself: several tasks' rewards read
-``init_left_pad``/``init_right_pad``, which Meta-World takes as live views into ``env.data``
-(so in Meta-World they are the pads' current positions), not copies.
+We set the state, run ``mj_forward`` as Meta-World's ``step`` does, and call ``evaluate_state`` on
+``env.data`` itself: several rewards read ``init_left_pad``/``init_right_pad``, live views into it.
 """
 
 from __future__ import annotations

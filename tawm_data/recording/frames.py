@@ -1,13 +1,9 @@
 """Meta-World's 18-D frame as index gathers, set up once per task.
 
-Meta-World's ``_get_curr_obs_combined_no_goal`` costs more Python per call than a physics step,
-so the recorder copies only the few simulator rows a frame is made of (body, site or geom
-positions; body quaternions; geom or site orientation matrices) and assembles the frames of a
-whole episode at once. Which rows those are is discovered per task by matching Meta-World's own
-frame, block by block (an object's position, then its quaternion), against every candidate row
-at random kinematic states of random layouts. :func:`frame_spec` returns ``None`` unless the
-match is exact at every probe and at a fresh recheck; the recorder then falls back to calling
-Meta-World's function per row (correct, slower). The exactness tests compare bit for bit.
+The recorder copies only the simulator rows a frame is made of and assembles a whole episode's
+frames at once; which rows is found per task by matching Meta-World's own frame block by block at
+random states. :func:`frame_spec` returns ``None`` unless the match is exact at every probe and a
+recheck, and the recorder then calls Meta-World's function per row.
 """
 
 from __future__ import annotations
@@ -41,11 +37,8 @@ _EYE = np.eye(3)
 
 
 def matrix_to_quat(matrices: np.ndarray) -> np.ndarray:
-    """``Rotation.from_matrix(matrices).as_quat()``, bit for bit, at a quarter of its cost on a few
-    matrices (a policy's observation at every hold boundary). scipy orthogonalises a matrix first
-    unless its Gram matrix is within 1e-12 of the identity (and refuses a reflection); MuJoCo's are
-    within ~1e-16, so after the same test, tightened, scipy's own conversion runs with
-    ``assume_valid``. Any matrix that fails the test takes scipy's full path."""
+    """``Rotation.from_matrix(matrices).as_quat()``, bit for bit: matrices that pass scipy's
+    orthogonality test, tightened, go through ``assume_valid``; others take scipy's full path."""
     gram = matrices @ matrices.transpose(0, 2, 1)
     if np.abs(gram - _EYE).max(initial=0.0) <= 1e-12 and (np.linalg.det(matrices) > 0).all():
         return Rotation.from_matrix(matrices, assume_valid=True).as_quat()

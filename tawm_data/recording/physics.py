@@ -1,9 +1,6 @@
-"""The action semantics of docs/design.md §2, physics step by physics step.
-
-An action a in [-1, 1]^4 is a hand velocity (a[0:3]) and a gripper drive (a[3]) that keep their
-meaning per unit of simulated time: before each physics step of length h the mocap target moves
-by ``a[0:3] / 100 * h / 0.0125`` metres (as far over 12.5 ms as one native ``env.step`` moves it),
-is clipped to the env's mocap box, and ``ctrl = (a[3], -a[3])`` is held.
+"""The action semantics of docs/design.md §2, physics step by physics step: before each step of
+h the mocap target moves ``a[0:3] / 100 * h / 0.0125`` m, clipped to the mocap box, and
+``ctrl = (a[3], -a[3])`` is held.
 """
 
 from __future__ import annotations
@@ -39,11 +36,8 @@ def mocap_delta(action: np.ndarray, physics_dt: float) -> np.ndarray:
 
 
 def mocap_path(start: np.ndarray, delta: np.ndarray, n: int, low: np.ndarray, high: np.ndarray) -> np.ndarray:
-    """Mocap positions before each of ``n`` steps: ``p_t = clip(p_{t-1} + delta)``, bit for bit.
-
-    With ``start`` inside the box and ``delta`` constant, each axis moves monotonically, so the
-    sequential clip equals the clip of the running sum (``np.add.accumulate`` adds in order).
-    """
+    """Mocap positions before each of ``n`` steps: ``p_t = clip(p_{t-1} + delta)``, bit for bit
+    (inside the box each axis is monotone, so clipping the running sum is the same)."""
     inside = bool(((start >= low) & (start <= high)).all())
     if inside and n == 1:  # the common short hold: skip the accumulate machinery
         return np.minimum(np.maximum(start + delta, low), high)[None]
@@ -87,14 +81,10 @@ def set_state(env: Any, state: np.ndarray) -> None:
 
 def hold(env: Any, action: np.ndarray, n: int, physics_dt: float, states: np.ndarray | None = None,
          after_step: Callable[[int], None] | None = None) -> None:
-    """Hold the applied ``action`` for ``n`` physics steps from the state in ``env.data``: the one
-    stepping of docs/design.md §2 (precomputed mocap path, held ctrl) that the recorder and the
-    ``tawm/<task>`` env share.
-
-    ``states[t]`` (when given) receives the state step t starts from, the hold's inputs not yet
-    applied at t = 0 (a store row's state); ``after_step(t)`` runs after step t, while MuJoCo's
-    position-dependent quantities still describe that start state.
-    """
+    """Hold ``action`` for ``n`` physics steps from ``env.data``: docs/design.md §2's one stepping,
+    shared by the recorder and ``tawm/<task>``. ``states[t]`` receives the state step t starts from
+    (a store row's); ``after_step(t)`` runs after step t, while position-dependent quantities
+    still describe its start state."""
     model, data = env.model, env.data
     path = mocap_path(np.array(data.mocap_pos[0]), mocap_delta(action, physics_dt), n, env.mocap_low, env.mocap_high)
     if states is not None:

@@ -1,8 +1,7 @@
 """Behaviour policies for recording: random (white and correlated), expert, medium.
 
-Every policy is asked for an action at each hold boundary, with Meta-World's 39-D observation
-(current frame, the frame 12.5 ms earlier — the scripted policies' own control period — and goal)
-and the hold's duration; it is seeded per episode.
+Each is seeded per episode and asked for an action at each hold boundary, given the hold's
+duration and the 39-D observation with the frame 12.5 ms earlier (the scripted policies' period).
 """
 
 from __future__ import annotations
@@ -42,12 +41,8 @@ class UniformRandom:
 
 
 class OrnsteinUhlenbeck:
-    """Temporally correlated random actions: an OU process sampled exactly at hold boundaries.
-
-    ``x(t + Δ) = x(t) e^{-Δ/τ} + σ sqrt(1 - e^{-2Δ/τ}) ξ``: its statistics do not depend on the
-    hold schedule, so motion spans the workspace (white noise mostly jitters in place) while
-    short holds still add high-frequency content.
-    """
+    """Temporally correlated random actions: an OU process sampled exactly at hold boundaries,
+    so its statistics do not depend on the hold schedule."""
 
     needs_obs = False
 
@@ -84,20 +79,13 @@ LONG_HOLD = {
 }
 """Per-task settings where the default one fails at long periods; others take LongHold()."""
 LONG_HOLD_ABOVE = 0.05
-"""The per-task settings apply to holds longer than this (s): up to it every task takes LongHold(),
-so every store and closed loop at 10-50 ms holds is as the default study recorded it."""
+"""Holds longer than this (s) take the per-task settings; shorter ones LongHold()."""
 
 
 class Expert:
-    """Meta-World's scripted policy for the task (``metaworld.policies``), made hold-aware.
-
-    The scripted policies command a hand velocity p·(waypoint − hand) tuned for 12.5 ms decisions;
-    held longer, the hand target runs past the waypoint. For a longer hold each axis of the
-    command is clipped so that the hold moves the hand target at most a share of the way to the
-    waypoint (and at most ``max_move``; :class:`LongHold`), so a hold never overshoots; holds of
-    12.5 ms or less are unchanged. A policy without a waypoint (``_desired_pos``) gets its command
-    scaled by 12.5 ms / hold instead.
-    """
+    """Meta-World's scripted policy for the task, made hold-aware: in a hold longer than 12.5 ms
+    each axis is clipped to cover at most a share of the gap to the waypoint (:class:`LongHold`);
+    a policy without ``_desired_pos`` is scaled by 12.5 ms / hold instead."""
 
     needs_obs = True
 
@@ -131,12 +119,8 @@ class Expert:
 
 @dataclass(frozen=True)
 class MediumRecipe:
-    """How a medium (half-trained) behaviour is made from the expert.
-
-    At each hold boundary, with probability ``p_random`` a random segment of ``segment_s``
-    seconds starts (uniform actions); otherwise the expert's action plus Gaussian noise of
-    std ``noise`` is taken. Calibrated per task by ``python -m tawm_data.calibrate``.
-    """
+    """A medium behaviour: the expert plus noise of std ``noise``, and with probability
+    ``p_random`` per hold a uniform random segment of ``segment_s`` s (``tawm_data.calibrate``)."""
 
     noise: float = 0.3
     p_random: float = 0.05

@@ -155,15 +155,10 @@ class Recorder:
 
     def label(self, states: np.ndarray, frames: np.ndarray, actions: np.ndarray, goal: np.ndarray,
               gatherer: FrameGatherer | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Meta-World's reward and success for arriving at each row (NaN/False at row 0).
-
-        Row j's label is ``evaluate_state(obs_j, a_{j-1})`` with the simulator at row j. The
-        nine paper tasks' rewards read the simulator and the current frame, not the
-        previous-frame block, so a transition at any Δt ending at row j has this label
-        (``tests/tawm_data/test_resample.py`` checks it against the derived observations).
-        The paper's nine tasks take a vectorised twin of their reward (:mod:`tawm_data.recording.batch_labels`),
-        from the rows ``gatherer`` copied while stepping when it was built with their label rows.
-        """
+        """Meta-World's reward and success for arriving at each row (NaN/False at row 0):
+        ``evaluate_state(obs_j, a_{j-1})`` at row j, which reads no previous frame, so it labels a
+        transition at any Δt ending there. The paper's nine tasks use
+        :mod:`tawm_data.recording.batch_labels` on the rows ``gatherer`` copied."""
         if gatherer is not None and not gatherer.copies(label_rows(self.task, self.env)):
             gatherer = None
         fast = batch_label(self.task, self.env, states, frames, actions, gatherer)

@@ -1,22 +1,10 @@
-"""Hold schedules: how long each action is held (the control period of each decision).
+"""Hold schedules: how long each action is held, so which Δt have exact transitions and sequences.
 
-A sequence at Δt needs consecutive Δt-steps that each lie inside one hold, so the schedule
-decides which Δt have exact transitions *and* sequences:
-
-- ``loguniform``: holds drawn log-uniformly on [h, max_hold], rounded to multiples of h
-  (exact transitions at every Δt up to max_hold; long aligned sequences are rare);
-- ``grid``: one period for the whole episode, drawn from the grid;
-- ``fixed``: every hold of every episode is max_hold, as a fixed-rate agent records its data
-  (the store a fixed-Δt baseline would have if it had collected the data itself);
-- ``aligned`` (the default): blocks of 8-16 holds at the long grid periods (20, 30 and 50 ms, those up to
-  max_hold), in a seeded order, repeating. Every shorter grid Δt divides one of them, so each
-  hold's sub-windows chain into sequences there too: per 6.25 s episode ~50 spaced 3-step
-  sequences at 30 and 50 ms and ~120 at 25 ms, where ``mixed`` has 16, 9 and 42, and the same
-  ~6 000 at 1 ms;
-- ``mixed``: the episode is cut into blocks of 0.3–0.6 s; the blocks run through a loguniform
-  block and then every grid period, in a seeded order, and repeat;
-- ``period``: one control period per episode, drawn from a range (or a list), a new action at
-  every period, as the paper's agents collected their data (:class:`PeriodDraw`).
+``loguniform`` draws holds on [h, max_hold]; ``grid`` one grid period per episode; ``fixed`` every
+hold max_hold (a fixed-rate agent's data); ``aligned`` (default) blocks of 8-16 holds at 20, 30
+and 50 ms, which every shorter grid Δt divides; ``mixed`` blocks of 0.3-0.6 s through loguniform
+and every grid period; ``period`` one drawn period per episode, as the paper's agents
+(:class:`PeriodDraw`).
 """
 
 from __future__ import annotations

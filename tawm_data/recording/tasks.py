@@ -1,8 +1,7 @@
 """Meta-World v3 tasks: names, env construction, episode layouts (``rand_vec``).
 
-Meta-World ignores ``reset(seed=)``; an episode's layout is its ``_last_rand_vec``. We draw it
-from our own seeded generator through Meta-World's own sampling (so its rejection loops apply),
-store it, and rebuild the same layout later with ``_freeze_rand_vec = True`` and ``reset()``.
+Meta-World ignores ``reset(seed=)``: we draw ``_last_rand_vec`` through its own sampler from our
+seeded generator, store it, and rebuild it with ``_freeze_rand_vec = True`` and ``reset()``.
 """
 
 from __future__ import annotations
@@ -66,9 +65,8 @@ def _patch_assembly(env: Any) -> None:
 
 
 def _patch_contacts(env: Any) -> None:
-    """Meta-World's ``touching_object`` (in the reward of 14 tasks, sweep-into among them) builds a
-    Python object per contact, twice: ~200 µs a call, 4/5 of labelling such a task. The same test
-    on the contact arrays, summing the same forces in the same order, gives the same answer."""
+    """Meta-World's ``touching_object`` on the contact arrays: the same forces summed in the same
+    order, without a Python object per contact (docs/decisions.md)."""
     pads = [mujoco.mj_name2id(env.model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in ("leftpad_geom", "rightpad_geom")]
     if min(pads) < 0:
         return
@@ -120,13 +118,8 @@ def draw_layout(env: Any, rng: np.random.Generator) -> np.ndarray:
 
 
 def reset_native(env: Any) -> None:
-    """``env.reset()`` at Meta-World's native timestep, from cleared ``mjData``.
-
-    Meta-World's reset sets qpos/qvel but keeps the solver's warm start and other history, so
-    without ``mj_resetData`` an episode's initial state (and attributes such as ``init_tcp``
-    that the rewards read) would depend on the episodes before it; cleared, the initial state
-    is a function of the layout alone, as in a freshly built env.
-    """
+    """``env.reset()`` at Meta-World's native timestep, from cleared ``mjData``, so the initial
+    state (and ``init_tcp``, which rewards read) depends on the layout alone, not on past episodes."""
     env.model.opt.timestep = NATIVE_PHYSICS_DT
     mujoco.mj_resetData(env.model, env.data)
     with warnings.catch_warnings():

@@ -1,9 +1,6 @@
-"""How a recording is cut into episodes at Δt = k·h for episode-shaped exports.
-
-A recorded episode holds each action for a drawn number of physics steps, so at Δt = k·h it is
-not one chain of Δt-steps: a step (i, i+k) is exact only inside one hold segment
-(docs/design.md §5). A *chain* is a maximal run of exact Δt-steps i, i+k, i+2k, ... within one
-recorded episode; every exact transition at Δt lies in exactly one chain.
+"""Chains: maximal runs of exact Δt-steps i, i+k, i+2k, ... within one recorded episode
+(docs/design.md §5), how episode-shaped exports cut a recording; every exact transition at Δt is
+in exactly one.
 """
 
 from __future__ import annotations
@@ -43,9 +40,8 @@ def chain_rows(start: int, steps: int, k: int) -> np.ndarray:
 
 
 def whole_episodes(ds: Dataset, k: int) -> tuple[np.ndarray, np.ndarray]:
-    """(first row, Δt-steps) of the chains that are whole recorded episodes at Δt = k·h: they start
-    at the episode's first row (its reset) and run to its last full Δt-step (a store recorded with
-    ``--schedule grid`` has one per episode at its period and at the periods that divide it)."""
+    """(first row, Δt-steps) of the chains that run from an episode's reset to its last full
+    Δt-step: whole recorded episodes at Δt = k·h."""
     start, steps = chains(ds, k)
     episode = ds.episode_of_row[start]
     full = (ds.ends[episode] - 1 - ds.starts[episode]) // k
@@ -58,12 +54,8 @@ CHAIN_BINS = ((1, 1), (2, 9), (10, 99), (100, None))
 
 
 def chain_histogram(steps: np.ndarray) -> dict[str, int]:
-    """Transitions in chains of each length bin, and what an episode-based loader keeps of them.
-
-    ``episode_loader_keeps``: a loader that reads a row-per-transition file (``--shape
-    transitions``) as episodes cut at ``timeouts`` and pairs each row with the next (d3rlpy's
-    ``MDPDataset``, D4RL's ``qlearning_dataset``) keeps L - 1 of a chain's L transitions.
-    """
+    """Transitions in chains of each length bin, and ``episode_loader_keeps``: L - 1 of a chain's
+    L, what d3rlpy's or D4RL's loader keeps of a ``--shape transitions`` file."""
     out = {}
     for lo, hi in CHAIN_BINS:
         inside = (steps >= lo) & (steps <= hi) if hi is not None else steps >= lo
@@ -74,9 +66,7 @@ def chain_histogram(steps: np.ndarray) -> dict[str, int]:
 
 
 def chain_table(ds: Dataset, ks: list[int]) -> pd.DataFrame:
-    """Per Δt = k·h: chains, transitions in chains of each length, what an episode-based loader
-    keeps, the recorded episodes that are whole at Δt (``--shape episodes`` exports those) and the
-    transitions in them, also as a percentage of all exact transitions at Δt."""
+    """Per Δt = k·h: chains, their length histogram, whole episodes and their share of transitions."""
     rows = []
     for k in ks:
         start, steps = chains(ds, k)
@@ -90,8 +80,7 @@ def chain_table(ds: Dataset, ks: list[int]) -> pd.DataFrame:
 
 
 def fixed_rate_advice(records: list[dict]) -> list[str]:
-    """One line per Δt of a :func:`chain_table` at which most chains are one step long and no
-    recorded episode is whole: what a fixed-rate agent there learns from and how to record it."""
+    """Advice per Δt where most chains are one step and no episode is whole: how to record for it."""
     lines = []
     for r in records:
         # A fixed 25 ms store's 12.5 ms chains are mostly one step too (off-phase), but it has whole episodes.

@@ -1,13 +1,9 @@
 """Exact any-Δt resampling of a high-rate store (docs/design.md §5).
 
-A transition at Δt = k·h is the pair of rows (i, i+k) of one episode whose k physics steps lie
-in one hold segment; a sequence of L steps at Δt is L such transitions back to back. Nothing is
-interpolated: every sample is what the simulator produced. Observations are Meta-World's 39-D
-ones as an agent running at period Δt would see them (docs/design.md §3): current frame, the frame
-Δt earlier (the episode's first frame before Δt has elapsed), goal.
-
-The central quantity is ``rem[i]``: how many physics steps from row i on stay in row i's hold.
-(i, k) is a transition iff ``rem[i] >= k``.
+A transition at Δt = k·h is rows (i, i+k) of one episode inside one hold, i.e. ``rem[i] >= k``
+where ``rem[i]`` counts the physics steps from row i on left in its hold; a sequence is L of them
+back to back. Nothing is interpolated. Observations are the 39-D ones an agent at period Δt sees
+(§3): frame, the frame Δt earlier, goal.
 """
 
 from __future__ import annotations
@@ -26,11 +22,8 @@ from tawm_data.storage.store import Store
 
 OBS_DIM, FRAME_DIM, ACTION_DIM = 39, 18, 4
 STATIC_STD = 1e-4
-"""A frame dimension whose training std is below this (0.1 mm of position, ~0.01° of a unit
-quaternion's component) is static: the evaluations leave it out of their errors and the learner's
-frame loss out of its targets. Normalising by such a std scores simulator jitter: sweep-into's puck
-never turns, its quaternion moves by ~1e-5, and in units of that std a readout's 1e-5 error counted
-as much as the whole hand's motion (and a frame loss in those units diverged)."""
+"""A frame dimension whose training std is below this (0.1 mm, ~0.01° of a quaternion) is static:
+left out of the evaluations' errors and the frame loss, whose std would score jitter (docs/decisions.md)."""
 
 
 @dataclass(frozen=True)
@@ -132,13 +125,9 @@ class Dataset:
 
     def split(self, fractions: tuple[float, float, float] = (0.8, 0.1, 0.1), seed: int = 0, *,
               stratify: bool = True, every_kind: bool = False, min_val: int = 0) -> Split:
-        """Train/val/test episode ids by a seeded permutation cut by ``fractions``.
-
-        ``stratify`` cuts each behaviour kind (``meta/policy``) by the fractions, so held-out
-        splits hold random, medium and expert episodes in the store's proportions (a store too
-        small to give every non-empty split an episode that way falls back to one permutation of
-        all episodes). ``every_kind`` refuses a split that leaves a kind out of a non-empty split,
-        ``min_val`` one whose validation split has fewer episodes (one line each, docs/design.md)."""
+        """Train/val/test episode ids by a seeded permutation cut by ``fractions``; ``stratify``
+        cuts each ``meta/policy`` kind alike (one permutation when too small), ``every_kind`` refuses
+        a non-empty split missing a kind, ``min_val`` a validation split with fewer episodes."""
         if len(fractions) != 3 or min(fractions) < 0 or abs(sum(fractions) - 1) > 1e-6:
             raise UserError(f"split fractions must be three numbers >= 0 summing to 1, got {fractions}")
         rng = np.random.default_rng(seed)

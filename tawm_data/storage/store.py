@@ -1,16 +1,9 @@
 """The Zarr store of docs/design.md §4: one group per recording of one task, time-major rows.
 
-Invariants are asserted on open (as diffusion_policy's ``ReplayBuffer`` does): the schema
-version, the keys, and that every visible episode's rows exist. An episode becomes visible only
-when its end is written to ``meta/episode_ends``, after its rows and meta entries; anything past
-the last visible end is garbage from an interrupted write and is never read. A store is created
-aside and renamed into place, so a kill during creation leaves no half-made store at its path.
-
-Readers (``checked=True``, the default for ``mode="r"``) check each array the first time they
-read it: its invariants (tawm_data.storage.invariants) and its sha256 against the manifest, which costs
-one hash of bytes that are being decompressed into RAM anyway, and only of the arrays a reader
-uses. Tools that must look at damaged or unfinished stores (verify, inspect, collect --resume)
-open them with ``checked=False``.
+Opening checks the schema, the keys and the visible episodes' rows. An episode is visible once its
+end is in ``meta/episode_ends``, written last; rows past it are never read. A store is built aside
+and renamed into place. Checked readers verify each array's invariants and sha256 on first read;
+verify, inspect and ``collect --resume`` open with ``checked=False``.
 """
 
 from __future__ import annotations
