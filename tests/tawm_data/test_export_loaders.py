@@ -86,7 +86,7 @@ def test_transitions_file_loads_whole_with_the_documented_recipes(tiny_store, tm
     d = _export(monkeypatch, capsys, tiny_store, tmp_path / "t.hdf5", "--dt", "5ms", "--format", "d4rl")
     n = _transitions(ds, 10)
     assert len(d["observations"]) == n
-    # What the issue saw: an episode-based loader keeps L-1 of each chain's L transitions.
+    # The loss this guards against: an episode-based loader keeps L-1 of each chain's L transitions.
     assert len(qlearning_pairs(d)[0]) == n - len(chains(ds, 10)[0])
     d3rlpy = pytest.importorskip("d3rlpy")
     naive = mdp_dataset(d3rlpy, d["observations"], d["actions"], d["rewards"], d["terminals"], d["timeouts"])
