@@ -1,5 +1,5 @@
 """``collect --workers 2`` killed with SIGKILL or stopped with Ctrl-C: no worker outlives it, Ctrl-C
-prints one line, and ``--resume`` then finishes the store (issue 15)."""
+prints one line, and ``--resume`` then finishes the store."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from tawm_data.integrity import verify
-from tawm_data.store import Store
+from tawm_data.storage.integrity import verify
+from tawm_data.storage.store import Store
 from tests.tawm_data.test_kill_resume import _episodes
 
 pytestmark = [pytest.mark.slow, pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="reads /proc")]
