@@ -54,7 +54,7 @@ class TDMPC2Learner:
     """A world model and its optimisers. ``update(batch)`` trains on one batch and returns the
     loss components as floats; ``evaluate(batch)`` computes the same losses without training.
 
-    A batch is ``tawm_data.resample.Batch``-like: obs (H+1, B, obs_dim), action (H, B, A),
+    A batch is ``tawm_data.resampling.resample.Batch``-like: obs (H+1, B, obs_dim), action (H, B, A),
     reward (H, B), dt (B,) seconds.
     """
 
@@ -123,7 +123,7 @@ class TDMPC2Learner:
         if self.cfg.reward == "end":
             return batch.reward
         if getattr(batch, "reward_integral", None) is None:
-            raise UserError("--learner.reward integrated needs batches with reward_integral (tawm_data.resample.Batch)")
+            raise UserError("--learner.reward integrated needs batches with reward_integral (tawm_data.resampling.resample.Batch)")
         return batch.reward_integral / self.cfg.dt_ref
 
     def _discount(self, dt: torch.Tensor) -> float | torch.Tensor:

@@ -1,7 +1,7 @@
 """Acting with a trained checkpoint's policy prior, e.g. to record a half-trained agent's data.
 
 :class:`CheckpointPolicy` has the recorder's policy interface (``needs_obs``,
-``act(obs, hold_dt)``, see tawm_data.policies) so ``--policy checkpoint:PATH`` can construct it.
+``act(obs, hold_dt)``, see tawm_data.recording.policies) so ``--policy checkpoint:PATH`` can construct it.
 Wiring that option into the recorder is tawm_data's change (not made here). MPPI planning over
 the model is issue 8's planner, not this class.
 """

@@ -1,5 +1,5 @@
 """Checks a study's inputs (nothing written on bad input), runs its unfinished cells on the shared
-executor (tawm_data.executors), keeps a done marker per cell keyed by its digest, and writes the
+executor (tawm_data.common.executors), keeps a done marker per cell keyed by its digest, and writes the
 report from whatever finished."""
 
 from __future__ import annotations

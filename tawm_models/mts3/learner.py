@@ -2,7 +2,7 @@
 
 The protocol the trainer (``python -m tawm_models.train``) plugs in: ``update``, ``evaluate``,
 ``predict``, ``state_dict``/``load_state_dict``. Batches carry ``obs`` (L+1, B, D), ``action``
-(L, B, A) and ``dt`` (B,) as CPU tensors (``tawm_data.resample.Batch``).
+(L, B, A) and ``dt`` (B,) as CPU tensors (``tawm_data.resampling.resample.Batch``).
 """
 
 from __future__ import annotations
