@@ -140,10 +140,20 @@ def load_world_model(path: str | Path, device: str = "auto"):
     For evaluation and planning: ``model.encode``, ``model.dynamics(z, a, dt)``,
     ``model.predict_reward``, ``model.Q``, ``model.pi``. A non-TD-MPC2 checkpoint is refused.
     """
-    from tawm_models.world_model import WorldModel
-
     dev = resolve_device(device)
     ckpt = load_checkpoint(path, map_location=dev)
+    return world_model_of(ckpt, path, dev), metadata(ckpt)
+
+
+def metadata(ckpt: dict) -> dict:
+    """A checkpoint without its weights and training state."""
+    return {k: v for k, v in ckpt.items() if k not in ("learner", "trainer")}
+
+
+def world_model_of(ckpt: dict, path: str | Path, dev: torch.device):
+    """The world model (eval mode) of a loaded checkpoint dict; a non-TD-MPC2 one is refused."""
+    from tawm_models.world_model import WorldModel
+
     meta = ckpt.get("model", {})
     if "arch" not in meta or "model" not in ckpt.get("learner", {}):
         raise UserError(f"{path} is a {ckpt.get('kind')!r} checkpoint, not a TD-MPC2 world model")
@@ -151,5 +161,4 @@ def load_world_model(path: str | Path, device: str = "auto"):
                        meta["time_aware"], meta["train_dt"]).to(dev)
     model.load_state_dict(ckpt["learner"]["model"])
     model.eval()
-    info = {k: v for k, v in ckpt.items() if k not in ("learner", "trainer")}
-    return model, info
+    return model

@@ -17,35 +17,17 @@ A checkpoint loads with :func:`load_planning_model`; MTS3 joins later with an ad
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import torch
 
 from tawm_data.common.errors import UserError
 from tawm_data.common.units import format_ms
+from tawm_models.loaded.periods import ADJUST_RULES, adjusted_steps, check_rule, divides
 from tawm_models.world_model import WorldModel
 
 FIXED_MODES = ("direct", "adjusted")
-ADJUST_RULES = ("round", "ceil")
-"""How the adjusted mode counts applications: round (the project's default) or ceil (the authors')."""
-
-
-def adjusted_steps(dt: float, train_dt: float, rule: str = "round") -> int:
-    """Applications of a fixed-Δt model per step of ``dt`` in the adjusted mode (``rule``: round
-    or ceil, see the module docstring); the one function the planner and evaluate share."""
-    ratio = dt / train_dt
-    if rule == "round":
-        return max(1, round(ratio))
-    if rule == "ceil":  # the 1e-9 keeps an exact multiple (0.05/0.025 = 2.0000000000000004) at n
-        return max(1, math.ceil(ratio - 1e-9))
-    raise UserError(f"unknown adjusted-mode rule {rule!r}: use one of {', '.join(ADJUST_RULES)}")
-
-
-def divides(dt: float, train_dt: float) -> bool:
-    """Whether ``dt`` is a whole multiple of ``train_dt`` (else the adjusted mode is inexact)."""
-    n = round(dt / train_dt)
-    return n >= 1 and abs(n * train_dt - dt) <= 1e-9 * max(dt, 1.0)
+__all__ = ["ADJUST_RULES", "FIXED_MODES", "WorldModelPlanning", "adjusted_steps", "divides", "load_planning_model"]
 
 
 class WorldModelPlanning:
@@ -57,9 +39,7 @@ class WorldModelPlanning:
             raise UserError(f"a time-aware model plans in mode 'time-aware', not {mode!r}")
         if not model.time_aware and mode not in FIXED_MODES:
             raise UserError(f"a fixed-Δt model plans in mode {' or '.join(FIXED_MODES)}, not {mode!r}")
-        if adjust not in ADJUST_RULES:
-            raise UserError(f"unknown adjusted-mode rule {adjust!r}: use one of {', '.join(ADJUST_RULES)}")
-        self.model, self.mode, self.discount, self.adjust = model, mode, float(discount), adjust
+        self.model, self.mode, self.discount, self.adjust = model, mode, float(discount), check_rule(adjust)
         self.discount_per, self.dt_ref = discount_per, float(dt_ref)
         self.action_dim = model.action_dim
         self.time_aware = model.time_aware

@@ -32,6 +32,7 @@ from tawm_data.common.paths import check_writable
 from tawm_data.common.units import format_ms, parse_time
 from tawm_data.resampling.resample import Dataset
 from tawm_models.config import TrainConfig
+from tawm_models.loaded.periods import Period
 
 COLUMNS = ["model", "kind", "mode", "task", "dt_ms", "horizon", "horizon_ms", "metric", "group", "value", "ci_low",
            "ci_high", "n", "episodes", "note"]
@@ -126,16 +127,16 @@ def _row(base: dict, horizon: int, metric: str, group: str, se: np.ndarray, epis
             "value": v, "ci_low": lo, "ci_high": hi, "n": n}
 
 
-def score(pred: Predictor, ds: Dataset, start: np.ndarray, k: int, horizon: int, scale: np.ndarray,
+def score(pred: Predictor, ds: Dataset, start: np.ndarray, period: Period, horizon: int, scale: np.ndarray,
           seed: int, mode: str = "", note: str = "", horizons: set[int] | None = None,
           quaternion_error: str = "up-to-sign", offset_removed: bool = False) -> list[dict]:
     """Tidy rows for one predictor at one Δt, at ``horizons`` (default: every step 0..horizon)."""
-    roll = pred.rollout(ds, start, k, horizon)
-    rows_idx = sequence_rows(start, k, horizon)
+    roll = pred.rollout(ds, start, period, horizon)
+    rows_idx = sequence_rows(start, period.k, horizon)
     truth = ds.frame[rows_idx].astype(np.float64)
     episode = ds.episode_of_row[start]
     base = {"model": pred.name, "kind": pred.kind, "mode": mode, "task": ds.task,
-            "dt_ms": k * ds.physics_dt * 1000, "episodes": len(np.unique(episode)), "note": note}
+            "dt_ms": period.seconds * 1000, "episodes": len(np.unique(episode)), "note": note}
     keep = set(range(horizon + 1)) if horizons is None else set(horizons)
     out = []
     for m in sorted(keep):
@@ -236,10 +237,10 @@ def evaluate(cfg: PredictionErrorConfig) -> pd.DataFrame:
                          cfg.readout_anchor)
     train, test = _episodes(ds, cfg, models)
     grid, added = _grid(cfg, models)
-    ks, unscored = {}, []
+    periods, unscored = {}, []
     for dt in grid:
-        try:
-            ks[dt] = ds.check_dt(dt, cfg.horizon or default_horizon(dt), test)
+        try:  # the data layer's stride, carried with its seconds from here on
+            periods[dt] = Period(ds.check_dt(dt, cfg.horizon or default_horizon(dt), test), ds.physics_dt)
         except UserError as err:
             if dt not in added:
                 raise
@@ -248,23 +249,24 @@ def evaluate(cfg: PredictionErrorConfig) -> pd.DataFrame:
     scale = frame_scale(ds.frame[np.isin(ds.episode_of_row, train)])
     refs = [REFERENCES[name]() for name in cfg.references]
     for pred in tqdm([*refs, *models], desc="fit", leave=False):
-        pred.fit(ds, train, sorted(set(ks.values())))
+        pred.fit(ds, train, sorted({p.k for p in periods.values()}))
     rows = readout_rows(models, ds.task)
-    for dt, k in tqdm(ks.items(), desc="prediction error"):
-        horizon, keep = _horizons(ds, cfg, dt, k, test)
-        # models that need history before a start (MTS3's context) restrict every predictor's starts
+    for dt, period in tqdm(periods.items(), desc="prediction error"):
+        horizon, keep = _horizons(ds, cfg, dt, period.k, test)
+        # models that need history before a start (a context) restrict every predictor's starts
         need = [m for m in models if hasattr(m, "context_mask")]
-        start = sample_starts(ds, k, horizon, test, cfg.samples, cfg.seed, [m.context_mask(ds, k, horizon) for m in need])
+        start = sample_starts(ds, period.k, horizon, test, cfg.samples, cfg.seed,
+                              [m.context_mask(ds, period, horizon) for m in need])
         if len(start) == 0:
             raise UserError(f"no test sequence of {horizon} steps at Δt = {format_ms(dt)} has the context "
                             f"{', '.join(m.name for m in need)} needs before it: drop {format_ms(dt)} from --dt-grid")
         for pred in refs:
-            rows += score(pred, ds, start, k, horizon, scale, cfg.seed, horizons=keep,
+            rows += score(pred, ds, start, period, horizon, scale, cfg.seed, horizons=keep,
                           quaternion_error=cfg.quaternion_error, offset_removed=cfg.offset_removed)
         for model in models:
-            for mode, note in model.modes(k):
+            for mode, note in model.modes(period):
                 model.mode = mode
-                rows += score(model, ds, start, k, horizon, scale, cfg.seed, mode,
+                rows += score(model, ds, start, period, horizon, scale, cfg.seed, mode.name,
                               "; ".join(n for n in (note, model.store_note) if n), horizons=keep,
                               quaternion_error=cfg.quaternion_error, offset_removed=cfg.offset_removed)
     df = pd.DataFrame(rows, columns=COLUMNS)

@@ -35,49 +35,25 @@ import torch
 from torch import nn
 
 from evaluate.common.metrics import frame_scale
+from evaluate.prediction_error.model_base import ModelPredictor
 from evaluate.prediction_error.references import Rollout, sequence_rows
 from tawm_data.common.errors import UserError
 from tawm_data.resampling.resample import FRAME_DIM, Dataset
-from tawm_models.planner_models import adjusted_steps
+from tawm_models.loaded import LoadedModel, Period
 
 READOUT_ROWS, READOUT_MAX_STEPS, READOUT_CHECK_EVERY, READOUT_PATIENCE = 20000, 3000, 100, 5
 RIDGES = (1e-6, 1e-4, 1e-2)
 """Ridge strengths (× rows) tried by the linear readout; the best on held-out episodes is kept."""
 
 
-class LatentModelPredictor:
+class LatentModelPredictor(ModelPredictor):
     """Open-loop latent rollouts of a TD-MPC2-style world model, read out to frames."""
 
-    def __init__(self, path: Path, ckpt: dict, model, device: torch.device, readout: str = "linear",
-                 adjust: str = "round", anchor: str = "start") -> None:
+    def __init__(self, path: Path, model: LoadedModel, readout: str = "linear", anchor: str = "start") -> None:
         if anchor not in ("none", "start"):
             raise UserError(f"unknown --readout-anchor {anchor!r}: use none or start")
-        self.model, self.device, self.readout_kind, self.adjust, self.anchor = model, device, readout, adjust, anchor
-        self.name = path.parent.parent.name if path.suffix == ".pt" else path.name
-        self.kind = model.kind
-        self.test_episodes = ckpt["dataset"]["split"]["test"]
-        self.val_episodes = ckpt["dataset"]["split"].get("val", [])
-        self.train_dt = model.train_dt
-        self.mode, self.readout = "", None
-
-    # -- modes of a fixed-Δt model ---------------------------------------------------------------
-    def modes(self, k: int) -> list[tuple[str, str]]:
-        if self.train_dt is None:
-            return [("", "")]
-        note = f"train_dt_ms={self.train_dt * 1000:g}"
-        dt = k * self._h
-        if abs(dt - self.train_dt) < 1e-9:
-            return [("", note)]
-        ratio = dt / self.train_dt
-        reps = adjusted_steps(dt, self.train_dt, self.adjust)
-        flag = "" if abs(ratio - round(ratio)) < 1e-9 and ratio >= 1 else f"; Δt/Δt_train = {ratio:.3g} not a whole number"
-        return [("direct", note + flag), ("adjusted", f"{note}; applied {reps}x{flag}")]
-
-    def repeats(self, k: int) -> int:
-        """Model applications per Δt-step in the current mode."""
-        if self.train_dt is None or self.mode != "adjusted":
-            return 1
-        return adjusted_steps(k * self._h, self.train_dt, self.adjust)
+        super().__init__(path, model)
+        self.readout_kind, self.anchor, self.readout = readout, anchor, None
 
     # -- readout -----------------------------------------------------------------------------------
     @torch.no_grad()
@@ -87,7 +63,6 @@ class LatentModelPredictor:
         return torch.cat(out)
 
     def fit(self, ds: Dataset, train: np.ndarray, ks: list[int]) -> None:
-        self._h = ds.physics_dt
         rng = np.random.default_rng(0)
         fit_eps, check_eps = readout_split(train, rng)
         # the table's units: static dimensions (std 0 here) are neither fitted for nor scored
@@ -106,11 +81,10 @@ class LatentModelPredictor:
 
     # -- rollout -----------------------------------------------------------------------------------
     @torch.no_grad()
-    def rollout(self, ds: Dataset, start: np.ndarray, k: int, horizon: int) -> Rollout:
-        m, dev = self.model, self.device
+    def rollout(self, ds: Dataset, start: np.ndarray, period: Period, horizon: int) -> Rollout:
+        k = period.k
         rows = sequence_rows(start, k, horizon)
         kk = np.full_like(start, k)
-        dt = None if self.train_dt is not None else torch.full((len(start),), k * ds.physics_dt, device=dev)
         z = z0 = self.encode(ds.obs_at(start, kk))
         velocity = z0 - self.encode(ds.obs_at(np.maximum(start - k, ds.starts[ds.episode_of_row[start]]), kk))
         # --readout-anchor start: every frame is read relative to the observed start frame
@@ -118,10 +92,8 @@ class LatentModelPredictor:
         first = self.frames(z) + offset
         frames, truth_frames, rewards, latent, lat_hold, lat_cv = [first], [first], [], [], [], []
         for step in range(horizon):
-            a = torch.as_tensor(ds.action[rows[step]], device=dev)
-            for _ in range(self.repeats(k)):
-                z_prev, z = z, m.dynamics(z, a, dt)
-            r = m.predict_reward(z_prev, a, dt, z)  # the step's reward is its last application's
+            a = torch.as_tensor(ds.action[rows[step]], device=self.device)
+            z, r = self.model.step(z, a, period, self.mode)
             truth = self.encode(ds.obs_at(rows[step + 1], kk))
             frames.append(self.frames(z) + offset)
             truth_frames.append(self.frames(truth) + offset)
@@ -227,33 +199,36 @@ def load_models(paths: list[Path], ds: Dataset, device: str, readout: str = "lin
     latent models' frames are read out (none or start, ``PredictionErrorConfig.readout_anchor``)."""
     if not paths:
         return []
-    from tawm_models.checkpoint import load_checkpoint, load_world_model, other_store_note
-    from tawm_models.device import resolve_device
+    from evaluate.prediction_error.decoding import DecodingPredictor
+    from tawm_models.loaded import load
 
-    dev = resolve_device(device)
     out = []
     for path in paths:
-        ckpt = load_checkpoint(path, map_location=dev)
-        mts3 = ckpt.get("kind") == "mts3"  # decodes observations itself: no readout
-        model = None if mts3 else load_world_model(path, device=str(dev))[0]
-        data, info = ckpt["dataset"], ckpt["model"]
-        if data["task"] != ds.task or info["obs_dim"] != ds.obs_dim or info["action_dim"] != ds.action_dim:
-            raise UserError(f"{path} was trained on {data['task']} (obs {info['obs_dim']}-D), the store holds "
-                            f"{ds.task} (obs {ds.obs_dim}-D): evaluate it on a store of its own task")
-        store_note = other_store_note(ckpt, ds, path, allow_other_store)
-        if data["n_episodes"] > ds.n_episodes or max(data["split"]["test"], default=-1) >= ds.n_episodes:
-            raise UserError(f"{path} was split on a store with {data['n_episodes']} episodes; {ds.path} has "
-                            f"{ds.n_episodes}: evaluate it on the store it was trained from ({data['path']})")
-        if mts3:
-            from evaluate.prediction_error.mts3 import Mts3Predictor
-
-            pred = Mts3Predictor(Path(path), ckpt, dev)
-        else:
-            pred = LatentModelPredictor(Path(path), ckpt, model, dev, readout, adjust, anchor)
-        pred._h, pred.store_note = ds.physics_dt, store_note
+        model = load(path, device, adjust)
+        store_note = check_store(model.info, ds, path, allow_other_store)
+        if model.latent:
+            pred = LatentModelPredictor(Path(path), model, readout, anchor)
+        else:  # predicts observations itself: no readout
+            pred = DecodingPredictor(Path(path), model)
+        pred.store_note = store_note
         out.append(pred)
     names = [p.name for p in out]
     for i, p in enumerate(out):
         if names.count(p.name) > 1:
             p.name = f"{p.name}#{i}"
     return out
+
+
+def check_store(info: dict, ds: Dataset, path: Path, allow_other_store: bool) -> str:
+    """Refuses a checkpoint of another task, layout or episode count; returns its store note."""
+    from tawm_models.checkpoint import other_store_note
+
+    data, meta = info["dataset"], info["model"]
+    if data["task"] != ds.task or meta["obs_dim"] != ds.obs_dim or meta["action_dim"] != ds.action_dim:
+        raise UserError(f"{path} was trained on {data['task']} (obs {meta['obs_dim']}-D), the store holds "
+                        f"{ds.task} (obs {ds.obs_dim}-D): evaluate it on a store of its own task")
+    store_note = other_store_note(info, ds, path, allow_other_store)
+    if data["n_episodes"] > ds.n_episodes or max(data["split"]["test"], default=-1) >= ds.n_episodes:
+        raise UserError(f"{path} was split on a store with {data['n_episodes']} episodes; {ds.path} has "
+                        f"{ds.n_episodes}: evaluate it on the store it was trained from ({data['path']})")
+    return store_note

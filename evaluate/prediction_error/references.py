@@ -14,6 +14,7 @@ import numpy as np
 
 from evaluate.common.metrics import nearer_sign
 from tawm_data.resampling.resample import FRAME_DIM, Dataset
+from tawm_models.loaded.periods import Period
 
 
 @dataclass
@@ -34,7 +35,7 @@ class Predictor(Protocol):
 
     def fit(self, ds: Dataset, train: np.ndarray, ks: list[int]) -> None: ...
 
-    def rollout(self, ds: Dataset, start: np.ndarray, k: int, horizon: int) -> Rollout: ...
+    def rollout(self, ds: Dataset, start: np.ndarray, period: Period, horizon: int) -> Rollout: ...
 
 
 def sequence_rows(start: np.ndarray, k: int, horizon: int) -> np.ndarray:
@@ -50,7 +51,7 @@ class Hold:
     def fit(self, ds: Dataset, train: np.ndarray, ks: list[int]) -> None:
         pass
 
-    def rollout(self, ds: Dataset, start: np.ndarray, k: int, horizon: int) -> Rollout:
+    def rollout(self, ds: Dataset, start: np.ndarray, period: Period, horizon: int) -> Rollout:
         return Rollout(np.repeat(ds.frame[start][None], horizon + 1, axis=0).astype(np.float64))
 
 
@@ -64,8 +65,8 @@ class ConstantVelocity:
     def fit(self, ds: Dataset, train: np.ndarray, ks: list[int]) -> None:
         pass
 
-    def rollout(self, ds: Dataset, start: np.ndarray, k: int, horizon: int) -> Rollout:
-        obs = ds.obs_at(start, np.full_like(start, k)).astype(np.float64)
+    def rollout(self, ds: Dataset, start: np.ndarray, period: Period, horizon: int) -> Rollout:
+        obs = ds.obs_at(start, np.full_like(start, period.k)).astype(np.float64)
         now = obs[:, :FRAME_DIM]
         prev = nearer_sign(now, obs[:, FRAME_DIM : 2 * FRAME_DIM], np.ones(FRAME_DIM))
         steps = np.arange(horizon + 1)[:, None, None]
@@ -99,7 +100,8 @@ class Linear:
     def _features(obs: np.ndarray, action: np.ndarray) -> np.ndarray:
         return np.concatenate([obs, action, np.ones((len(obs), 1))], axis=1).astype(np.float64)
 
-    def rollout(self, ds: Dataset, start: np.ndarray, k: int, horizon: int) -> Rollout:
+    def rollout(self, ds: Dataset, start: np.ndarray, period: Period, horizon: int) -> Rollout:
+        k = period.k
         if k not in self.weights:
             raise KeyError(f"linear predictor has no fit at k = {k}")
         rows = sequence_rows(start, k, horizon)

@@ -20,11 +20,11 @@ Packing for MPPI: a sample's "latent" is its rollout so far, [o_cur (D), then pe
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import torch
 
+from tawm_models.loaded.periods import adjusted_steps
 from tawm_models.mts3.learner import Mts3Learner
 from tawm_models.mts3.planning import LatentHeads
 from tawm_models.planner_models import WorldModelPlanning
@@ -55,7 +55,7 @@ class Mts3AuthorsPlanning(LatentHeads):
 
     def steps_per(self, dt: float) -> int:
         """MTS3 applications per planning step of ``dt``: ⌈Δt/Δt_train⌉ (the authors')."""
-        return max(1, math.ceil(dt / self.train_dt - 1e-9))
+        return adjusted_steps(dt, self.train_dt, "ceil")
 
     def warm_up(self, observations: list[list], actions: list[list]) -> None:
         """Start each environment's history with its warm-up (obs o_0..o_W before, actions a_0..a_{W-1})."""

@@ -26,6 +26,7 @@ from evaluate.prediction_error.references import (
 )
 from tawm_data.common.errors import UserError
 from tawm_data.resampling.resample import Dataset
+from tawm_models.loaded import Period
 
 
 class Truth:
@@ -36,8 +37,8 @@ class Truth:
     def fit(self, ds, train, ks):
         pass
 
-    def rollout(self, ds, start, k, horizon):
-        return Rollout(ds.frame[sequence_rows(start, k, horizon)].astype(np.float64))
+    def rollout(self, ds, start, period, horizon):
+        return Rollout(ds.frame[sequence_rows(start, period.k, horizon)].astype(np.float64))
 
 
 @pytest.fixture(scope="module")
@@ -52,8 +53,8 @@ def _starts(ds, k, horizon):
 def test_truth_scores_zero_and_hold_does_not(ds):
     k, horizon = 10, 4
     start, scale = _starts(ds, k, horizon), frame_scale(ds.frame)
-    truth = pd.DataFrame(score(Truth(), ds, start, k, horizon, scale, seed=0))
-    hold = pd.DataFrame(score(Hold(), ds, start, k, horizon, scale, seed=0))
+    truth = pd.DataFrame(score(Truth(), ds, start, Period(k, ds.physics_dt), horizon, scale, seed=0))
+    hold = pd.DataFrame(score(Hold(), ds, start, Period(k, ds.physics_dt), horizon, scale, seed=0))
     assert (truth.value == 0).all()
     moved = hold[(hold.horizon >= 1) & (hold.group == "overall")]
     assert (moved.value > 0).all() and (hold[hold.horizon == 0].value == 0).all()
@@ -65,21 +66,21 @@ class Shifted(Truth):
 
     name = "shifted"
 
-    def rollout(self, ds, start, k, horizon):
-        roll = super().rollout(ds, start, k, horizon)
+    def rollout(self, ds, start, period, horizon):
+        roll = super().rollout(ds, start, period, horizon)
         return Rollout(roll.frames + 0.1 * np.arange(horizon + 1)[:, None, None])
 
 
 def test_a_known_offset_counts_in_the_frame_error_and_not_once_removed(ds):
     k, horizon = 10, 3
     start, scale = _starts(ds, k, horizon), frame_scale(ds.frame)
-    rows = pd.DataFrame(score(Shifted(), ds, start, k, horizon, scale, seed=0, offset_removed=True))
+    rows = pd.DataFrame(score(Shifted(), ds, start, Period(k, ds.physics_dt), horizon, scale, seed=0, offset_removed=True))
     late = rows[(rows.horizon == 3) & (rows.group == "overall")].set_index("metric").value
     assert late["frame_rmse"] > 0.1 and late["frame_rmse_offset_removed"] < 1e-6
-    hold = pd.DataFrame(score(Hold(), ds, start, k, horizon, scale, seed=0, offset_removed=True))
+    hold = pd.DataFrame(score(Hold(), ds, start, Period(k, ds.physics_dt), horizon, scale, seed=0, offset_removed=True))
     moved = hold[(hold.horizon == 3) & (hold.group == "overall")].set_index("metric").value
     assert 0 < moved["frame_rmse_offset_removed"] <= moved["frame_rmse"]  # what varies is still an error
-    assert "frame_rmse_offset_removed" not in set(pd.DataFrame(score(Hold(), ds, start, k, horizon, scale, seed=0)).metric)
+    assert "frame_rmse_offset_removed" not in set(pd.DataFrame(score(Hold(), ds, start, Period(k, ds.physics_dt), horizon, scale, seed=0)).metric)
 
 
 class OneEpisode:
@@ -97,7 +98,7 @@ class OneEpisode:
 
 def test_constant_velocity_is_exact_on_a_linear_trajectory(ds):
     ramp = OneEpisode(np.arange(40)[:, None] * np.ones((1, 18)))
-    roll = ConstantVelocity().rollout(ramp, np.array([10]), 3, 5)
+    roll = ConstantVelocity().rollout(ramp, np.array([10]), Period(3, 0.0005), 5)
     assert np.allclose(roll.frames[:, 0, 0], [10, 13, 16, 19, 22, 25])
 
 
@@ -107,7 +108,7 @@ def test_constant_velocity_does_not_extrapolate_a_quaternion_sign_jump():
     frame[:, 9], frame[:, 10] = np.sin(angle / 2), np.cos(angle / 2)
     frame[20:, 7:11] *= -1
     turning = OneEpisode(frame)
-    roll = ConstantVelocity().rollout(turning, np.array([20]), 1, 2)  # the previous frame lies across the jump
+    roll = ConstantVelocity().rollout(turning, np.array([20]), Period(1, 0.0005), 2)  # the previous frame lies across the jump
     step = turning.frame[20, 7:11].astype(np.float64) - (-turning.frame[19, 7:11])
     assert np.allclose(roll.frames[1, 0, 7:11], turning.frame[20, 7:11] + step)
     assert np.abs(roll.frames[2, 0, 7:11] - turning.frame[22, 7:11]).max() < 1e-4
@@ -119,7 +120,8 @@ def test_linear_reference_beats_hold_at_one_step(ds):
     lin = Linear()
     lin.fit(ds, train, [k])
     start, scale = _starts(ds, k, 1), frame_scale(ds.frame)
-    err = {p.name: squared_errors(p.rollout(ds, start, k, 1).frames[1], ds.frame[start + k], scale)["overall"].mean()
+    period = Period(k, ds.physics_dt)
+    err = {p.name: squared_errors(p.rollout(ds, start, period, 1).frames[1], ds.frame[start + k], scale)["overall"].mean()
            for p in (lin, Hold())}
     assert err["linear"] < 0.5 * err["hold"]
 
@@ -132,7 +134,8 @@ def test_linear_fit_is_no_worse_than_hold_on_its_own_training_transitions(ds):
     lin = Linear()
     lin.fit(ds, train, [k])
     start = np.flatnonzero(ds.sequence_mask(k, 1, train))
-    err = {p.name: ((p.rollout(ds, start, k, 1).frames[1] - ds.frame[start + k]) ** 2).mean() for p in (lin, Hold())}
+    period = Period(k, ds.physics_dt)
+    err = {p.name: ((p.rollout(ds, start, period, 1).frames[1] - ds.frame[start + k]) ** 2).mean() for p in (lin, Hold())}
     assert err["linear"] < err["hold"]
 
 
@@ -209,8 +212,8 @@ class Worse:
     def fit(self, ds, train, ks):
         pass
 
-    def rollout(self, ds, start, k, horizon):
-        return Rollout(Hold().rollout(ds, start, k, horizon).frames + ds.frame.std(0))
+    def rollout(self, ds, start, period, horizon):
+        return Rollout(Hold().rollout(ds, start, period, horizon).frames + ds.frame.std(0))
 
 
 def test_summary_marks_a_predictor_worse_than_hold_and_scores_skill(ds):
@@ -223,7 +226,7 @@ def test_summary_marks_a_predictor_worse_than_hold_and_scores_skill(ds):
         start, scale = _starts(ds, k, 10), frame_scale(ds.frame)
         episodes[ms] = len(np.unique(ds.episode_of_row[start]))
         for pred in (Hold(), ConstantVelocity(), Truth(), Worse()):
-            rows += score(pred, ds, start, k, 10, scale, seed=0)
+            rows += score(pred, ds, start, Period(k, ds.physics_dt), 10, scale, seed=0)
     df = pd.DataFrame(rows, columns=COLUMNS)
     df = pd.concat([df, skill_rows(df)], ignore_index=True)
     skill = df[(df.metric == "frame_skill_hold") & (df.group == "overall")]
@@ -280,8 +283,8 @@ class SignFlipped(Truth):
 
     name = "sign-flipped"
 
-    def rollout(self, ds, start, k, horizon):
-        frames = ds.frame[sequence_rows(start, k, horizon)].astype(np.float64)
+    def rollout(self, ds, start, period, horizon):
+        frames = ds.frame[sequence_rows(start, period.k, horizon)].astype(np.float64)
         frames[..., 7:11] *= -1
         frames[..., 14:18] *= -1
         return Rollout(frames)
@@ -291,8 +294,8 @@ def test_an_orientation_is_scored_up_to_its_quaternion_sign(ds):
     k, horizon = 10, 2
     start, scale = _starts(ds, k, horizon), frame_scale(ds.frame)
     assert scale[7:11].max() > 0  # the store's object turns, so its quaternion is scored
-    up_to_sign = pd.DataFrame(score(SignFlipped(), ds, start, k, horizon, scale, seed=0))
-    signed = pd.DataFrame(score(SignFlipped(), ds, start, k, horizon, scale, seed=0, quaternion_error="signed"))
+    up_to_sign = pd.DataFrame(score(SignFlipped(), ds, start, Period(k, ds.physics_dt), horizon, scale, seed=0))
+    signed = pd.DataFrame(score(SignFlipped(), ds, start, Period(k, ds.physics_dt), horizon, scale, seed=0, quaternion_error="signed"))
     assert (up_to_sign.value == 0).all()
     quat = signed[signed.group == "object_quat"]
     assert (quat.value > 1).all()  # 2|q| in units of a std

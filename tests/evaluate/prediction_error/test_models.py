@@ -1,5 +1,7 @@
 """Model checkpoints in the prediction-error evaluation: adjusted mode, readout, refusals."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -8,6 +10,8 @@ from evaluate.prediction_error.cli import PredictionErrorConfig, evaluate
 from evaluate.prediction_error.models import LatentModelPredictor, fit_readout, load_models
 from tawm_data.common.errors import UserError
 from tawm_data.resampling.resample import Dataset
+from tawm_models.loaded import Period
+from tawm_models.loaded.world_model import LoadedWorldModel
 from tests.conftest import TINY_SPLIT
 
 
@@ -36,12 +40,16 @@ def ds(small_store):
     return Dataset.load(small_store)
 
 
-def _predictor(model):
-    ckpt = {"dataset": {"split": {"test": [0]}}}
-    pred = LatentModelPredictor(__import__("pathlib").Path("runs/x"), ckpt, model, torch.device("cpu"), anchor="none")
-    pred._h = 0.0005
+def _predictor(model, adjust="round", anchor="none"):
+    info = {"dataset": {"split": {"test": [0]}}}
+    loaded = LoadedWorldModel(model, Path("runs/x"), info, torch.device("cpu"), adjust)
+    pred = LatentModelPredictor(Path("runs/x"), loaded, anchor=anchor)
     pred.readout = lambda z: z.double()
     return pred
+
+
+def _modes(pred, period):
+    return {mode.name: (mode, note) for mode, note in pred.modes(period)}
 
 
 @pytest.mark.parametrize(("dt_ms", "mode", "expected_calls"), [(5, "", 1), (20, "adjusted", 4), (20, "direct", 1),
@@ -50,25 +58,25 @@ def test_adjusted_mode_applies_the_model_round_dt_over_train_dt_times(ds, dt_ms,
     model = CountingModel()
     pred = _predictor(model)
     k = round(dt_ms / 0.5)
-    modes = dict(pred.modes(k))
+    modes = _modes(pred, Period(k, 0.0005))
     assert set(modes) == ({""} if dt_ms == 5 else {"direct", "adjusted"})
     if dt_ms in (12.5, 2.5):
-        assert "not a whole number" in modes["adjusted"]
-    pred.mode = mode
+        assert "not a whole number" in modes["adjusted"][1]
+    pred.mode = modes[mode][0]
     start = np.flatnonzero(ds.sequence_mask(k, 3))[:5]
-    pred.rollout(ds, start, k, 3)
+    pred.rollout(ds, start, Period(k, 0.0005), 3)
     assert model.calls == 3 * expected_calls
 
 
 @pytest.mark.parametrize(("dt_ms", "expected_calls"), [(12.5, 3), (7.5, 2), (20, 4), (2.5, 1)])
 def test_the_authors_ceil_rule_in_the_adjusted_mode(ds, dt_ms, expected_calls):
     model = CountingModel()
-    pred = _predictor(model)
-    pred.adjust, pred.mode = "ceil", "adjusted"
+    pred = _predictor(model, adjust="ceil")
     k = round(dt_ms / 0.5)
-    assert f"applied {expected_calls}x" in dict(pred.modes(k))["adjusted"]
+    pred.mode, note = _modes(pred, Period(k, 0.0005))["adjusted"]
+    assert f"applied {expected_calls}x" in note
     start = np.flatnonzero(ds.sequence_mask(k, 3))[:5]
-    pred.rollout(ds, start, k, 3)
+    pred.rollout(ds, start, Period(k, 0.0005), 3)
     assert model.calls == 3 * expected_calls
 
 
@@ -78,10 +86,10 @@ def test_the_start_anchor_turns_a_latent_that_does_not_move_into_hold(ds):
     pred.readout = lambda z: 2.0 * z.double() + 3.0  # wrong at every frame
     k = 10
     start = np.flatnonzero(ds.sequence_mask(k, 3))[:7]
-    plain = pred.rollout(ds, start, k, 3)
+    plain = pred.rollout(ds, start, Period(k, 0.0005), 3)
     assert np.abs(plain.frames[0] - ds.frame[start]).max() > 1.0
     pred.anchor = "start"
-    anchored = pred.rollout(ds, start, k, 3)
+    anchored = pred.rollout(ds, start, Period(k, 0.0005), 3)
     hold = np.broadcast_to(ds.frame[start].astype(np.float64), anchored.frames.shape)
     np.testing.assert_allclose(anchored.frames, hold, atol=1e-12)
     # the floor is read the same way: exact at horizon 0, the readout's change after it
@@ -92,8 +100,7 @@ def test_the_start_anchor_turns_a_latent_that_does_not_move_into_hold(ds):
 
 def test_an_unknown_readout_anchor_is_refused():
     with pytest.raises(UserError, match="readout-anchor"):
-        LatentModelPredictor(__import__("pathlib").Path("runs/x"), {"dataset": {"split": {"test": [0]}}}, CountingModel(),
-                             torch.device("cpu"), anchor="end")
+        _predictor(CountingModel(), anchor="end")
 
 
 def test_linear_readout_recovers_a_linear_map():

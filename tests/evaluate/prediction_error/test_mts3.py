@@ -7,11 +7,12 @@ import torch
 
 from evaluate.prediction_error import cli as prediction_error
 from evaluate.prediction_error.cli import PredictionErrorConfig, evaluate
+from evaluate.prediction_error.decoding import DecodingPredictor
 from evaluate.prediction_error.models import load_models
-from evaluate.prediction_error.mts3 import Mts3Predictor
 from evaluate.prediction_error.references import sequence_rows
 from tawm_data.resampling.resample import Dataset
 from tawm_models.checkpoint import load_checkpoint
+from tawm_models.loaded import Period
 from tests.tawm_models.mts3_helpers import mts3_cfg
 
 H, K_TRAIN = 3, 5  # the tiny run's window; 2.5 ms at h = 0.5 ms
@@ -42,24 +43,26 @@ def pred(run, ds):
 
 
 def test_load_models_dispatches_mts3_checkpoints(pred):
-    assert isinstance(pred, Mts3Predictor) and pred.kind == "mts3" and pred.name == "mts3-run"
-    assert pred.context == 2 * H and pred.train_dt == pytest.approx(0.0025)
+    assert isinstance(pred, DecodingPredictor) and pred.kind == "mts3" and pred.name == "mts3-run"
+    assert pred.model.context_steps(0.005) == 2 * H and pred.train_dt == pytest.approx(0.0025)
 
 
 @pytest.mark.parametrize(("k", "m", "flag"), [(5, 1, False), (10, 2, False), (20, 4, False), (13, 3, True), (3, 1, True)])
 def test_each_dt_step_is_m_applications_with_the_recorded_action_held(pred, ds, monkeypatch, k, m, flag):
     calls = []
-    predict = pred.learner.predict
+    predict = pred.model.learner.predict
 
     def spy(obs_context, actions_context, actions_future):
         calls.append((obs_context, actions_context, actions_future))
         return predict(obs_context, actions_context, actions_future)
 
-    monkeypatch.setattr(pred.learner, "predict", spy)
-    horizon = 3
-    ok = ds.sequence_mask(k, horizon) & pred.context_mask(ds, k, horizon)
+    monkeypatch.setattr(pred.model.learner, "predict", spy)
+    horizon, period = 3, Period(k, ds.physics_dt)
+    ok = ds.sequence_mask(k, horizon) & pred.context_mask(ds, period, horizon)
     start = np.flatnonzero(ok)[::97][:6]
-    roll = pred.rollout(ds, start, k, horizon)
+    modes = pred.modes(period)
+    pred.mode = modes[0][0]
+    roll = pred.rollout(ds, start, period, horizon)
     (obs_ctx, act_ctx, act_fut), = calls
     assert obs_ctx.shape == (2 * H, len(start), 39) and act_ctx.shape == (2 * H - 1, len(start), 4)
     assert act_fut.shape[0] == horizon * m  # m MTS3 steps per Δt-step
@@ -72,13 +75,12 @@ def test_each_dt_step_is_m_applications_with_the_recorded_action_held(pred, ds, 
     assert np.array_equal(roll.frames[0], ds.frame[start])
     full, _ = predict(obs_ctx, act_ctx, act_fut)
     assert np.allclose(roll.frames[1:], full[m - 1 :: m, :, :18].double().numpy())  # after every m-th step
-    modes = pred.modes(k)
-    assert len(modes) == 1 and (modes[0][0] == "") == (m == 1 and not flag)
+    assert len(modes) == 1 and (modes[0][0].name == "") == (m == 1 and not flag)
     assert ("not a whole number" in modes[0][1]) == flag and (m == 1 or f"applied {m}x" in modes[0][1])
 
 
 def test_context_mask_is_exactly_the_starts_with_an_exact_context(pred, ds):
-    mask = pred.context_mask(ds, 10, 3)
+    mask = pred.context_mask(ds, Period(10, ds.physics_dt), 3)
     rng = np.random.default_rng(0)
     rows = rng.integers(0, len(ds.rem), 3000)
     for r in rows:
@@ -88,7 +90,7 @@ def test_context_mask_is_exactly_the_starts_with_an_exact_context(pred, ds):
         assert mask[r] == exact
     assert not mask[ds.starts].any()  # an episode's first row has no history
     with pytest.raises(ValueError, match="context"):
-        pred.rollout(ds, ds.starts[:2], K_TRAIN, 2)
+        pred.rollout(ds, ds.starts[:2], Period(K_TRAIN, ds.physics_dt), 2)
 
 
 def test_every_predictor_is_scored_on_the_starts_mts3_can_score(small_store, run, ds, tmp_path, monkeypatch):
@@ -106,7 +108,7 @@ def test_every_predictor_is_scored_on_the_starts_mts3_can_score(small_store, run
     assert sorted(k for k, _ in sampled) == [K_TRAIN, 10]  # MTS3's training Δt (2.5 ms) joined the grid
     (start,) = [s for k, s in sampled if k == 10]
     k, test = 10, np.array(load_checkpoint(run)["dataset"]["split"]["test"])
-    mask = load_models([run], ds, "cpu")[0].context_mask(ds, k, 4)
+    mask = load_models([run], ds, "cpu")[0].context_mask(ds, Period(k, ds.physics_dt), 4)
     assert mask[start].all() and len(start) == 64
     unrestricted = ds.sequence_mask(k, 4, test)
     assert (unrestricted & ~mask).any()  # without the restriction some starts would lack a context

@@ -1,0 +1,79 @@
+"""Models that predict observations themselves (``LoadedModel.latent`` False, MTS3 so far) as
+predictors for ``evaluate.prediction_error`` (issue 7, the Appendix D protocol).
+
+Such a model decodes observations itself, so it needs no readout; it has no reward head and no
+latent comparable to an encoding, so only frame errors are scored. Before each start it is given
+the context it asks for (``context_steps``: 2·H observations at its training Δt for MTS3), the
+start's observation the last of them (as the authors evaluate); then it predicts open loop with
+the recorded actions, in its mode at Δt (``LoadedModel.modes``: m = round(Δt/Δt_train)
+applications per Δt-step with that step's action held, and a note when Δt is not a whole
+multiple), and the frame after each step is scored.
+
+A start is scored only where its whole context is exact data at Δt_train (the context's steps of
+the hold grid ending at the start): :meth:`DecodingPredictor.context_mask` tells
+``prediction_error`` which starts those are, and it samples every predictor's starts from them.
+Horizon 0 is the observed start frame (the model has conditioned on it), as for the references.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from evaluate.prediction_error.model_base import ModelPredictor
+from evaluate.prediction_error.references import Rollout, sequence_rows
+from tawm_data.common.errors import UserError
+from tawm_data.resampling.resample import FRAME_DIM, Dataset
+from tawm_models.loaded import LoadedModel, Period
+
+
+class DecodingPredictor(ModelPredictor):
+    """Open-loop predictions of observations after the model's context, scored on their frames."""
+
+    def __init__(self, path: Path, model: LoadedModel, batch: int = 256) -> None:
+        super().__init__(path, model)
+        self.batch = batch
+        self._masks: dict[tuple[int, int], np.ndarray] = {}
+
+    def _k_train(self, ds: Dataset) -> int:
+        try:
+            return ds.k_of(self.train_dt)
+        except UserError:
+            raise UserError(f"{self.name} was trained at Δt = {self.train_dt * 1e3:g} ms, not a multiple of this "
+                            f"store's h = {ds.physics_dt * 1e3:g} ms: evaluate it on its own store") from None
+
+    def fit(self, ds: Dataset, train: np.ndarray, ks: list[int]) -> None:
+        """Nothing to fit: the normalisation came from the training split and is in the checkpoint."""
+        self._k_train(ds)
+
+    def context_mask(self, ds: Dataset, period: Period, horizon: int) -> np.ndarray:
+        """Rows that can start a scored sequence: the context's Δt_train-steps before them are exact
+        (whatever the period and horizon: the future is the caller's ``sequence_mask``)."""
+        key = (id(ds), len(ds.rem))
+        if key not in self._masks:
+            kt, steps = self._k_train(ds), self.model.context_steps(period) - 1
+            ok = ds.sequence_mask(kt, steps)
+            mask, shift = np.zeros_like(ok), steps * kt
+            if shift < len(ok):
+                mask[shift:] = ok[: len(ok) - shift]  # a chain of exact steps never leaves its episode
+            self._masks[key] = mask
+        return self._masks[key]
+
+    @torch.no_grad()
+    def rollout(self, ds: Dataset, start: np.ndarray, period: Period, horizon: int) -> Rollout:
+        kt, context = self._k_train(ds), self.model.context_steps(period)
+        if not self.context_mask(ds, period, horizon)[start].all():
+            raise ValueError("some starts lack the model's exact context: sample them from context_mask")
+        ctx_rows = start[None, :] + kt * np.arange(1 - context, 1)[:, None]  # (C, B), last = start
+        rows = sequence_rows(start, period.k, horizon)
+        preds = []
+        for lo in range(0, len(start), self.batch):
+            sl = slice(lo, lo + self.batch)
+            obs = torch.from_numpy(ds.obs_at(ctx_rows[:, sl], kt).astype(np.float32))
+            act_ctx = torch.from_numpy(ds.action[ctx_rows[:-1, sl]])
+            mean = self.model.predict(obs, act_ctx, torch.from_numpy(ds.action[rows[:-1, sl]]), self.mode)
+            preds.append(mean[..., :FRAME_DIM].double().cpu().numpy())
+        pred = np.concatenate(preds, axis=1)
+        return Rollout(np.concatenate([ds.frame[start].astype(np.float64)[None], pred], axis=0))
