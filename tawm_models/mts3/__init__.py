@@ -70,7 +70,7 @@ Integration (issue 7, phase 2): ``python -m tawm_models.train --model mts3 --dt.
 --mts3.window H`` trains it (``Mts3Learner.from_train_config``; ``fit_to_data`` takes the
 normalisation from the trainer's training split and refuses, in one line, a store without
 sequences of H·W steps at that Δt: ``tawm_models.mts3.data``); ``evaluate.prediction_error``
-scores it after a 2·H context (``evaluate.prediction_error.mts3``); ``tawm_models.mts3.planning``
+scores it after a 2·H context (``evaluate.prediction_error.decoding``); ``tawm_models.mts3.planning``
 lets MPPI plan with it beside a TD-MPC2 model's reward and value (Appendix D of the TAWM paper).
 """
 
