@@ -15,6 +15,7 @@ import torch
 
 from tawm_data.common.units import format_ms
 from tawm_data.recording.policies import Expert
+from tawm_models.loaded.planning import keeps_history, load_planner
 from tawm_models.planner import MPPI, MPPIConfig, act_with_policy
 
 KINDS = ("mppi", "policy", "expert", "random")
@@ -118,12 +119,9 @@ def build_controller(spec: ControllerSpec, task: str, n_envs: int, seed: int, de
         return ExpertController(task)
     if spec.kind == "random":
         return RandomController(seed)
-    if spec.mode in ("mts3", "mts3-authors"):  # keeps a history per environment: one adapter per cell
-        from tawm_models.mts3.planning import load_mts3_planning
-        from tawm_models.mts3.planning_authors import load_mts3_authors_planning
-
-        load = load_mts3_planning if spec.mode == "mts3" else load_mts3_authors_planning
-        model = load(spec.checkpoint, spec.value_checkpoint, n_envs, str(device))[0]
+    if keeps_history(spec.mode):  # one model per cell
+        model = load_planner(spec.checkpoint, str(device), spec.mode, value_checkpoint=spec.value_checkpoint,
+                             n_envs=n_envs)
         return MPPIController(model, mppi, n_envs, seed, device, spec.plan_dt)
     model = _planning_model(spec.checkpoint, str(device), spec.mode, spec.adjust or "round")
     if spec.kind == "policy":
@@ -139,10 +137,8 @@ def _planning_model(checkpoint: str, device: str, mode: str, adjust: str = "roun
     state between plans, so cells may share it)."""
     import os
 
-    from tawm_models.planner_models import FIXED_MODES, load_planning_model
-
     stat = os.stat(checkpoint)
     key = (checkpoint, device, mode, adjust, stat.st_mtime_ns, stat.st_size)
     if key not in _MODELS:
-        _MODELS[key] = load_planning_model(checkpoint, device, mode if mode in FIXED_MODES else None, adjust)[0]
+        _MODELS[key] = load_planner(checkpoint, device, mode, adjust)
     return _MODELS[key]
