@@ -22,27 +22,24 @@ from evaluate.closed_loop.cells import file_sha256
 from evaluate.closed_loop.controllers import ControllerSpec
 from tawm_data.common.errors import UserError
 from tawm_data.common.units import format_ms
-from tawm_models.planner_models import adjusted_steps, divides
+from tawm_models.loaded.periods import fixed_modes
 
 
 def read_mts3(label: str | None, path: Path, value, entry_type):
     """The ModelEntry (``entry_type``) of an MTS3 checkpoint planned with ``value``'s heads."""
-    from tawm_models.checkpoint import load_checkpoint, selected_checkpoint
+    from tawm_models.loaded.describe import describe
 
     if not path.exists():
         raise UserError(f"MTS3 model {path} not found: train one with python -m tawm_models.train --model mts3")
-    file = selected_checkpoint(path) if path.is_dir() else path
-    ckpt = load_checkpoint(file)
-    if ckpt.get("kind") != "mts3":
-        raise UserError(f"{file} is a {ckpt.get('kind')!r} checkpoint, not MTS3: give TD-MPC2 models to --models")
-    data, train_dt = ckpt.get("dataset", {}), float(ckpt["model"]["train_dt"])
-    if data.get("task") != value.task:
-        raise UserError(f"MTS3 {file} was trained on {data.get('task')}, --mts3-value {value.path} on {value.task}: "
+    d = describe(path)
+    if d.plans_alone:
+        raise UserError(f"{d.file} is a {d.kind!r} checkpoint, not MTS3: give TD-MPC2 models to --models")
+    if d.task != value.task:
+        raise UserError(f"MTS3 {d.file} was trained on {d.task}, --mts3-value {value.path} on {value.task}: "
                         "pair models of one task")
-    sha = hashlib.sha256((file_sha256(file) + value.sha256).encode()).hexdigest()  # the pair identifies the planner
-    window = int(ckpt["model"]["window"])
-    return entry_type(label or f"mts3-H{window}", file, sha, str(data.get("task")), False, train_dt,
-                      (train_dt, train_dt), float(data["physics_dt"]), str(value.path), window)
+    sha = hashlib.sha256((file_sha256(d.file) + value.sha256).encode()).hexdigest()  # the pair identifies the planner
+    return entry_type(label or d.label, d.file, sha, d.task, False, d.train_dt, d.dt_range, float(d.physics_dt),
+                      str(value.path), d.window)
 
 
 def mts3_specs(m, cfg, control_dt: float, plan) -> list[tuple[ControllerSpec, None]]:
@@ -51,10 +48,10 @@ def mts3_specs(m, cfg, control_dt: float, plan) -> list[tuple[ControllerSpec, No
         return []
     authors = cfg.mts3_protocol == "authors"
     spec = ControllerSpec("mppi", m.label, str(m.path), "mts3-authors" if authors else "mts3", value_checkpoint=m.value)
-    if not divides(control_dt, m.train_dt):
+    (mode,) = fixed_modes(control_dt, m.train_dt, "ceil" if authors else "round", direct=False)
+    if not mode.exact:
         plan.notes[f"{spec.label}|{control_dt * 1e3:.6g}"] = (
-            f"Δt is not a multiple of MTS3's train Δt {format_ms(m.train_dt)}: "
-            f"{adjusted_steps(control_dt, m.train_dt, 'ceil' if authors else 'round')} applications")
+            f"Δt is not a multiple of MTS3's train Δt {format_ms(m.train_dt)}: {mode.applications} applications")
     return [(spec, None)]
 
 

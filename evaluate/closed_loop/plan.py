@@ -24,7 +24,7 @@ from tawm_data.common.executors import check_scheduler
 from tawm_data.common.paths import check_writable
 from tawm_data.common.units import format_ms, steps_of
 from tawm_data.recording.tasks import MAX_PHYSICS_DT, MIN_PHYSICS_DT, check_task
-from tawm_models.planner_models import adjusted_steps, divides
+from tawm_models.loaded.periods import fixed_modes
 
 DEFAULT_TASK = "lever-pull-v3"
 DEFAULT_PHYSICS_DT = 0.0005
@@ -67,31 +67,20 @@ def parse_model(arg: str) -> tuple[str | None, Path]:
 
 
 def read_model(arg: str) -> ModelEntry:
-    from tawm_models.checkpoint import load_checkpoint, selected_checkpoint
+    from tawm_models.loaded.describe import describe
 
     label, path = parse_model(arg)
     if not path.exists():
         raise UserError(f"model {path} not found: train one with python -m tawm_models.train")
-    file = selected_checkpoint(path) if path.is_dir() else path
-    ckpt = load_checkpoint(file)
-    meta, data = ckpt.get("model", {}), ckpt.get("dataset", {})
-    if "arch" not in meta:
-        hint = " (an MTS3 run plans as --mts3 PATH --mts3-value TDMPC2_PATH)" if ckpt.get("kind") == "mts3" else ""
-        raise UserError(f"{file} is a {ckpt.get('kind')!r} checkpoint, not a TD-MPC2 world model: MPPI needs "
-                        f"reward, value and policy heads{hint}")
-    if (meta.get("obs_dim"), meta.get("action_dim")) != (39, 4):
-        raise UserError(f"{file} takes {meta.get('obs_dim')}-D observations and {meta.get('action_dim')}-D actions; "
+    d = describe(path)
+    if not d.plans_alone:
+        raise UserError(f"{d.file} is a {d.kind!r} checkpoint, not a TD-MPC2 world model: MPPI needs "
+                        "reward, value and policy heads (an MTS3 run plans as --mts3 PATH --mts3-value TDMPC2_PATH)")
+    if (d.obs_dim, d.action_dim) != (39, 4):
+        raise UserError(f"{d.file} takes {d.obs_dim}-D observations and {d.action_dim}-D actions; "
                         "Meta-World's are 39-D and 4-D")
-    dt_cfg = ckpt.get("config", {}).get("dt", {})
-    if meta["time_aware"]:
-        dt_range = (float(dt_cfg.get("low", 0.001)), float(dt_cfg.get("high", 0.05)))
-        default = f"tawm-{meta['arch'].get('integrator', 'euler')}"
-    else:
-        dt_range = (float(meta["train_dt"]),) * 2
-        default = f"fixed-{format_ms(meta['train_dt'])}"
-    return ModelEntry(label or default, file, file_sha256(file), str(data.get("task")), bool(meta["time_aware"]),
-                      None if meta["time_aware"] else float(meta["train_dt"]), dt_range,
-                      float(data.get("physics_dt", DEFAULT_PHYSICS_DT)))
+    return ModelEntry(label or d.label, d.file, file_sha256(d.file), d.task, d.train_dt is None, d.train_dt,
+                      d.dt_range, float(DEFAULT_PHYSICS_DT if d.physics_dt is None else d.physics_dt))
 
 
 def _check_numbers(cfg) -> None:
@@ -169,16 +158,17 @@ def _model_specs(m: ModelEntry, cfg, control_dt: float, plan: Plan) -> list[tupl
         return out
     direct = ControllerSpec("mppi", m.label, path, "direct")
     rule = getattr(cfg, "adjust", "round")
+    adjusted = fixed_modes(control_dt, m.train_dt, rule)[-1]  # at Δt_train: the model's own, once
     for mode in cfg.fixed_modes:
         spec = replace(direct, mode=mode, adjust="" if mode == "direct" or rule == "round" else rule)
-        n = adjusted_steps(control_dt, m.train_dt, rule)
         key = f"{spec.label}|{control_dt * 1e3:.6g}"
-        if mode == "adjusted" and n == 1 and "direct" in cfg.fixed_modes:
+        if mode == "adjusted" and adjusted.applications == 1 and "direct" in cfg.fixed_modes:
             out.append((spec, direct))
             plan.notes[key] = "one application per step: the direct mode's episodes"
             continue
-        if mode == "adjusted" and not divides(control_dt, m.train_dt):
-            plan.notes[key] = f"Δt is not a multiple of train Δt {format_ms(m.train_dt)}: {n} applications"
+        if mode == "adjusted" and not adjusted.exact:
+            plan.notes[key] = (f"Δt is not a multiple of train Δt {format_ms(m.train_dt)}: "
+                               f"{adjusted.applications} applications")
         out.append((spec, None))
     return out
 

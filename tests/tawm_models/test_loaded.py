@@ -156,3 +156,15 @@ def test_an_mts3_checkpoint_predicts_after_its_context_with_each_action_held(run
     assert torch.equal(loaded.predict(obs, act_ctx, actions, mode), full[1::2])
     with pytest.raises(NotImplementedError):
         loaded.step(obs[0], actions[0], 2 * train, mode)
+
+
+def test_describe_reads_kind_label_and_dt_without_building_a_network(runs):
+    from tawm_data.common.units import format_ms
+    from tawm_models.loaded.describe import describe
+
+    tawm, fixed, mts3 = (describe(runs / kind) for kind in ("tawm", "fixed", "mts3"))
+    assert tawm.kind == "tawm" and tawm.train_dt is None and tawm.label.startswith("tawm-") and tawm.plans_alone
+    assert tawm.dt_range[0] < tawm.dt_range[1]
+    assert fixed.label == f"fixed-{format_ms(fixed.train_dt)}" and fixed.dt_range == (fixed.train_dt,) * 2
+    assert mts3.kind == "mts3" and not mts3.plans_alone and mts3.label == f"mts3-H{mts3.window}"
+    assert (mts3.obs_dim, mts3.action_dim) == (39, 4) and mts3.file.suffix == ".pt"
