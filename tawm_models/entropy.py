@@ -1,20 +1,7 @@
 """The entropy term of the policy prior's loss, by name (``--learner.entropy``).
 
-All three are computed from one draw of the tanh-squashed Gaussian prior
-(``WorldModel.pi``'s info): ``residual`` = Σ_i (−½ε_i² − log σ_i) over the A action dimensions,
-``log_det_tanh`` = Σ_i log(relu(1 − a_i²) + 1e-6) (the change of variables through tanh),
-``log_prob`` = residual − ½·A·log 2π − log_det_tanh, the log-density of the squashed sample.
-
-- ``scaled`` (default): TD-MPC2's ``scaled_entropy`` (nicklashansen/tdmpc2, ``WorldModel.pi``
-  and ``update_pi``): with g = residual − ½·A·log 2π the Gaussian log-prob before squashing,
-  −log_prob · (A·g)/(log_prob + 1e-8), i.e. −A·g up to the 1e-8: the entropy scaled by the
-  action dimension, with its value (and gradient) dominated by the Gaussian part.
-- ``authors``: what the TAWM authors' code computes (edm-wang/TAWM ``common/math.py``): their
-  ``gaussian_logprob`` multiplies (residual − ½·log 2π) by A (the 2π constant enters once, not
-  per dimension) and ``squash`` then subtracts the tanh term unscaled:
-  −(A·(residual − ½·log 2π) − log_det_tanh).
-- ``plain``: −log_prob, the unscaled entropy estimate of one sample (this project's term before
-  issue 11; 4–5× weaker than either reference for Meta-World's A = 4).
+Each is computed from one draw of the tanh-squashed Gaussian prior: ``scaled`` is TD-MPC2's
+``scaled_entropy``, ``authors`` the TAWM authors' code (``common/math.py``), ``plain`` −log π.
 """
 
 from __future__ import annotations

@@ -1,21 +1,7 @@
 """MPPI over a latent world model, as TD-MPC2 plans (Hansen et al., 2024, §3.3 and App. A).
 
-Each plan: encode the observation; roll out ``num_pi_trajs`` trajectories of the policy prior;
-then ``iterations`` rounds of: sample ``num_samples - num_pi_trajs`` action sequences from a
-Gaussian (mean warm-started from the previous plan, std reset to ``max_std``), score every
-sequence by the model's discounted return over ``horizon`` steps plus the terminal value
-Q(z_H, π(z_H)), keep the ``num_elites`` best, and refit mean and std to them with weights
-exp(temperature · (value − max)). The action is the first step of one elite drawn by those
-weights (TD-MPC2's eval mode: no exploration noise).
-
-The model is anything with the small :class:`PlanningModel` protocol, every method taking the
-planning step Δt (``plan_dt``, seconds): a time-aware TD-MPC2 model, a fixed-Δt one in its
-direct or adjusted mode (``tawm_models.planner_models``), or later MTS3's dynamics beside
-TD-MPC2's reward and value. ``plan_dt`` may differ from the control period (time-aware models
-only): the warm start then shifts the previous plan by control period / plan_dt steps,
-interpolating linearly between plan steps.
-
-Several environments plan at once: every model call carries all their samples, (E, N, ...).
+The model is anything with the :class:`PlanningModel` protocol, each method taking the planning
+step Δt in seconds. Several environments plan at once: model calls carry (E, N, ...) samples.
 """
 
 from __future__ import annotations
@@ -52,19 +38,11 @@ class MPPIConfig:
     warm_start: bool = True
     """Start each plan's mean from the previous plan, shifted by the time elapsed."""
     prior_mean_traj: bool = False
-    """Offline (beyond TD-MPC2): the first policy trajectory follows the prior's mean action
-    instead of a sample, so the prior's own plan is always a candidate (needs num_pi_trajs >= 1;
-    with a large prior_coef MPPI then acts as the prior does)."""
+    """Offline: the first policy trajectory follows the prior's mean (beyond TD-MPC2)."""
     prior_coef: float = 0.0
-    """Offline (beyond TD-MPC2): behaviour-regularised scoring. Each rollout step's return is
-    reduced by prior_coef × the mean squared distance between its action and the policy prior's
-    mean at that latent (reward units per step): the plan-time twin of the learner's TD3+BC term,
-    so MPPI does not buy model and value errors at actions the data never holds. 0: TD-MPC2."""
+    """Offline: each step's return minus prior_coef × squared distance to the prior's mean (0: TD-MPC2)."""
     value_penalty: float = 0.0
-    """Offline (beyond TD-MPC2): uncertainty-penalised terminal value, mean − value_penalty × std
-    over every Q head (the ensemble disagreement FOWM plans with offline; Feng et al., 2023),
-    so plans that end where the heads disagree, off the data, score lower. Needs a model with
-    ``value_heads``. 0: TD-MPC2's mean of two heads."""
+    """Offline: terminal value mean − value_penalty × std over the Q heads (FOWM; 0: TD-MPC2)."""
 
     def check(self) -> None:
         if min(self.iterations, self.num_samples, self.num_elites, self.horizon) < 1 or self.num_pi_trajs < 0:
@@ -83,8 +61,7 @@ class MPPIConfig:
 
 
 class PlanningModel(Protocol):
-    """What MPPI needs of a model. Latents have any leading shape; ``dt`` is the planning step
-    in seconds (a float); rewards and values are (..., 1)."""
+    """What MPPI needs of a model; ``dt`` is the planning step (s), rewards and values (..., 1)."""
 
     action_dim: int
     discount: float
@@ -97,8 +74,7 @@ class PlanningModel(Protocol):
     def dynamics(self, z: torch.Tensor, a: torch.Tensor, dt: float) -> torch.Tensor: ...
 
     def reward(self, z: torch.Tensor, a: torch.Tensor, dt: float, next_z: torch.Tensor) -> torch.Tensor:
-        """Reward of holding ``a`` for ``dt`` from z; ``next_z`` is dynamics(z, a, dt), which the
-        planner has already computed (a model whose reward reads the next latent uses it)."""
+        """Reward of holding ``a`` for ``dt`` from z; ``next_z`` is dynamics(z, a, dt), computed already."""
 
     def value(self, z: torch.Tensor, a: torch.Tensor, dt: float) -> torch.Tensor:
         """Terminal value Q(z, a) (TD-MPC2: the mean of two Q heads)."""
@@ -110,8 +86,7 @@ class PlanningModel(Protocol):
 
 
 def warm_start_mean(prev: torch.Tensor, shift: float) -> torch.Tensor:
-    """The previous plan's mean (E, H, A) moved ``shift`` plan steps ahead in time, linearly
-    interpolated between steps and padded with zeros (TD-MPC2: shift 1, last step 0)."""
+    """The previous plan's mean (E, H, A) shifted ``shift`` steps ahead, interpolated, zero-padded."""
     E, H, A = prev.shape
     whole, frac = int(shift), shift - int(shift)
     padded = torch.cat([prev, prev.new_zeros(E, whole + 2, A)], dim=1)
@@ -120,12 +95,9 @@ def warm_start_mean(prev: torch.Tensor, shift: float) -> torch.Tensor:
 
 
 class MPPI:
-    """Plans for ``n_envs`` environments at once; keeps each one's previous mean.
+    """Plans for ``n_envs`` environments at once, keeping each one's previous mean.
 
-    ``plan_dt`` is the planning step (seconds; time-aware models only), None for the control
-    period. ``plan(obs, control_dt)`` returns (E, A) actions; ``reset(envs)`` forgets the previous plan
-    of the given environments (a new episode). ``last_latency_s`` is the wall time of the last
-    plan (all environments together).
+    ``plan_dt``: the planning step in seconds (time-aware models only), None for the control period.
     """
 
     def __init__(self, model: PlanningModel, cfg: MPPIConfig, n_envs: int = 1, seed: int = 0,
@@ -141,7 +113,6 @@ class MPPI:
         self.device = torch.device(device)
         self.generator = torch.Generator(device=self.device).manual_seed(seed)
         H, E, N, A = cfg.horizon, n_envs, cfg.num_samples, model.action_dim
-        # Buffers reused by every plan: no allocation of the big tensors per iteration.
         self._actions = torch.empty(H, E, N, A, device=self.device)
         self._noise = torch.empty(H, E, N - cfg.num_pi_trajs, A, device=self.device)
         self._prev_mean = torch.zeros(E, H, A, device=self.device)
@@ -223,8 +194,7 @@ class MPPI:
         return mean, var.sqrt_().clamp_(self.cfg.min_std, self.cfg.max_std)
 
     def _discounts_at(self, dt: float) -> list[float]:
-        """γ^t of a planning step of ``dt``: the model's ``discount_at(dt)`` when it has one (a
-        per-second discount), else its per-step ``discount``."""
+        """γ^t of a planning step of ``dt``, from ``discount_at(dt)`` when the model has one."""
         if dt not in self._discounts:
             at = getattr(self.model, "discount_at", None)
             g = at(dt) if at is not None else self.model.discount

@@ -1,20 +1,7 @@
-"""Learner kinds the trainer can train, by name, and the protocol they follow.
+"""Learner kinds the trainer can train, by name (``--model``), and the protocol they follow.
 
-``LEARNERS`` maps ``--model`` names to ``"module:Class"``; a new model (e.g. MTS3) joins by
-adding one entry. The class provides::
-
-    @classmethod
-    def from_train_config(cls, kind: str, cfg: TrainConfig, obs_dim: int, action_dim: int,
-                          device: torch.device) -> Learner
-
-and the :class:`Learner` protocol below. The trainer asks the learner for its ``horizon`` (the
-sequence length H of its batches) and whether it is ``time_aware``: a time-aware learner gets
-the ``--dt`` mixture, any other one sequences at the single Δt ``--dt.fixed``.
-
-Two optional methods: ``fit_to_data(ds, split)``, called once right after construction with the
-trainer's Dataset and episode split (MTS3: checks its long sequences exist and takes its
-observation normalisation from the training split), and ``model_info() -> dict``, which
-replaces the TD-MPC2 ``arch`` entry of the checkpoint's ``model`` metadata.
+A learner class has ``from_train_config(kind, cfg, obs_dim, action_dim, device)`` and the
+:class:`Learner` methods; optional ``fit_to_data(ds, split)`` and ``model_info() -> dict``.
 """
 
 from __future__ import annotations

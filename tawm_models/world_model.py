@@ -1,16 +1,8 @@
 """One TD-MPC2-style world model whose Δt-conditioning is a switch (paper §4.1, docs/design.md §6).
 
-Components (TD-MPC2, paper §4.1.1): encoder h(s) -> z on a SimNorm simplex; latent dynamics;
-reward R; an ensemble of Q heads; a Gaussian policy prior p, tanh-squashed.
-
-- ``time_aware=False`` (the fixed-Δt baseline): z' = D(z, a), trained on one Δt.
-- ``time_aware=True``: z' = z + d(z, a, Δt)·τ(Δt) integrated by a named integrator
-  (tawm_models.time); reward, Q and policy take Δt as an input; the encoder does not (§4.1.2).
-- The reward head reads (z, a) as TD-MPC2's, or the latent the step ends in (``reward_input``).
-
-Every method works on batches with any leading shape; ``dt`` is a tensor (or float) that
-broadcasts against the leading shape — one Δt per sample, shape (B,) for (B, L) or (H, B, L)
-latents — in seconds (the control period of docs/design.md §1).
+``time_aware=False`` is the fixed-Δt baseline z' = D(z, a); ``time_aware=True`` integrates
+z' = z + d(z, a, Δt)·τ(Δt) (tawm_models.time) and gives reward, Q and policy Δt as an input.
+Methods take any leading shape; ``dt`` (seconds) broadcasts against it, e.g. (B,) for (B, L).
 """
 
 from __future__ import annotations
@@ -35,8 +27,7 @@ def _step_authors(z: torch.Tensor, k: torch.Tensor, s: torch.Tensor, group: int)
 
 
 def _step_renorm(z: torch.Tensor, k: torch.Tensor, s: torch.Tensor, group: int) -> torch.Tensor:
-    """(z + s·k)/(1 + s): z and k are simplex points, so this renormalises each group to sum 1
-    (a convex combination; exact z at s = 0)."""
+    """(z + s·k)/(1 + s): renormalised onto the simplex, exactly z at s = 0."""
     return torch.addcmul(z, k, s) / (1.0 + s)
 
 
@@ -44,16 +35,13 @@ _LOG_FLOOR = 1e-30
 
 
 def _step_exp(z: torch.Tensor, k: torch.Tensor, s: torch.Tensor, group: int) -> torch.Tensor:
-    """SimNorm(log z + s·k): a multiplicative step on each simplex, z'_i ∝ z_i·exp(s·k_i), with k
-    d's raw output read as a log-rate (so d has no SimNorm). Exactly z at s = 0, on the simplex
-    at every s, and a small τ moves z by a small amount whatever k is: identity is the default."""
+    """SimNorm(log z + s·k): z'_i ∝ z_i·exp(s·k_i), k a raw log-rate; exactly z at s = 0."""
     moved = simnorm(torch.addcmul(torch.log(z.clamp_min(_LOG_FLOOR)), k, s), group)
     return torch.where(s == 0, z, moved)  # softmax(log z) is z only up to rounding
 
 
 LATENT_NORMS = {"authors": _step_authors, "renorm": _step_renorm, "exp": _step_exp}
-"""How an integrated step moves z along slope k by s (ModelConfig.latent_norm), each taking the
-SimNorm group size (only exp's grouped softmax needs it: the others keep each group's sum)."""
+"""How a step moves z along slope k by s (ModelConfig.latent_norm), given the SimNorm group size."""
 
 
 class WorldModel(nn.Module):
@@ -92,7 +80,7 @@ class WorldModel(nn.Module):
         self._integrate = INTEGRATORS[cfg.integrator]
         self._step = functools.partial(LATENT_NORMS[cfg.latent_norm], group=cfg.simnorm_dim)
 
-    # -- bookkeeping ------------------------------------------------------------------------
+    # -- bookkeeping
     @property
     def kind(self) -> str:
         return "tawm" if self.time_aware else "fixed"
@@ -112,7 +100,7 @@ class WorldModel(nn.Module):
         """Polyak averaging: target <- target + polyak·(online − target)."""
         torch._foreach_lerp_(list(self._target_Qs.parameters()), list(self._Qs.parameters()), polyak)
 
-    # -- Δt handling ------------------------------------------------------------------------
+    # -- Δt handling
     def check_dt(self, dt) -> None:
         """A fixed-Δt model refuses a Δt other than the one it was trained on (None is fine)."""
         if self.time_aware or dt is None:
@@ -140,7 +128,7 @@ class WorldModel(nn.Module):
             self.check_dt(dt)
         return torch.cat(parts, dim=-1)
 
-    # -- components -------------------------------------------------------------------------
+    # -- components
     def encode(self, obs: torch.Tensor) -> torch.Tensor:
         """h(s): (..., obs_dim) -> (..., latent_dim), each group of simnorm_dim on a simplex."""
         return self._encoder(obs)
@@ -167,9 +155,7 @@ class WorldModel(nn.Module):
     next = dynamics  # TD-MPC2's name
 
     def reward(self, z: torch.Tensor, a: torch.Tensor, dt=None, next_z: torch.Tensor | None = None) -> torch.Tensor:
-        """Reward logits (..., num_bins) of holding ``a`` for Δt from z; :meth:`predict_reward`
-        gives the scalar. With ``reward_input`` next-latent the head reads the latent the step
-        ends in: ``next_z`` when the caller has it (the rollout's own), else this model's step."""
+        """Reward logits (..., num_bins) of holding ``a`` for Δt from z; a next-latent head reads ``next_z``."""
         if self.cfg.reward_input == "latent-action":
             return self._reward(self._with_dt([z, a], dt))
         if next_z is None:
@@ -181,9 +167,7 @@ class WorldModel(nn.Module):
         return self.two_hot.decode(self.reward(z, a, dt, next_z))
 
     def pi(self, z: torch.Tensor, dt=None, generator: torch.Generator | None = None) -> tuple[torch.Tensor, dict]:
-        """Sample the tanh-squashed Gaussian policy prior: (action, info) with info's ``mu``
-        (squashed mean), ``log_std``, ``log_prob`` and ``entropy`` (of the squashed sample), and
-        the parts tawm_models.entropy combines (``residual``, ``log_det_tanh``, ``action_dim``)."""
+        """Sample the tanh-squashed Gaussian prior: (action, info with mu, log_std, log_prob, entropy, ...)."""
         x = self._with_dt([z], dt) if self.time_aware else z
         mu, log_std = self._pi(x).chunk(2, dim=-1)
         cfg = self.cfg
@@ -195,15 +179,12 @@ class WorldModel(nn.Module):
         # Change of variables through tanh (the 1e-6 keeps log finite at |a| = 1).
         log_det = torch.log(torch.relu(1.0 - action.square()) + 1e-6).sum(-1, keepdim=True)
         log_prob = residual - 0.5 * LOG_2PI * mu.shape[-1] - log_det
-        # residual, log_det_tanh and action_dim let tawm_models.entropy form each named entropy term
         return action, {"mu": torch.tanh(mu), "log_std": log_std, "log_prob": log_prob, "entropy": -log_prob,
                         "residual": residual, "log_det_tanh": log_det, "action_dim": mu.shape[-1]}
 
     def Q(self, z: torch.Tensor, a: torch.Tensor, dt=None, return_type: str = "min", target: bool = False,
           detach: bool = False, generator: torch.Generator | None = None) -> torch.Tensor:
-        """State-action value. ``all``: logits of every head (num_q, ..., num_bins); ``min`` /
-        ``avg``: min / mean of two randomly chosen heads' values (..., 1). ``target`` uses the
-        Polyak-averaged heads, ``detach`` the online heads without parameter gradients."""
+        """Q: ``all`` every head's logits, ``min``/``avg`` of two random heads (..., 1); ``target``: Polyak heads."""
         if return_type not in ("min", "avg", "all"):
             raise ValueError(f"return_type must be min, avg or all (got {return_type!r})")
         x = self._with_dt([z, a], dt)

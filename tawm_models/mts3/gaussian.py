@@ -1,9 +1,7 @@
-"""Gaussian conditioning and marginalisation on MTS3's factorised beliefs.
+"""Gaussian conditioning and marginalisation on MTS3's factorised beliefs (RKN, Becker et al. 2019).
 
-A belief over a 2·m-wide latent (upper half observed, lower half memory) has the covariance
-``[[diag σu, diag σs], [diag σs, diag σl]]`` (RKN, Becker et al. 2019; MTS3 §3-4): three m-vectors
-instead of a (2m)² matrix. Every operation here maps such beliefs to such beliefs and keeps each
-per-dimension 2x2 block positive definite.
+A belief over a 2·m latent has covariance [[diag σu, diag σs], [diag σs, diag σl]]; every
+operation maps such beliefs to such beliefs (docs/mts3.md).
 """
 
 from __future__ import annotations
@@ -55,10 +53,9 @@ def diagonal(mean: torch.Tensor, var: torch.Tensor) -> Belief:
 
 
 def kalman_update(prior: Belief, w: torch.Tensor, var: torch.Tensor, valid: torch.Tensor) -> Belief:
-    """Condition on one latent observation w ~ N(H z, diag var), H = [I 0] (RKN eqs. 2-7).
+    """Condition on a latent observation w ~ N(H z, diag var), H = [I 0] (RKN eqs. 2-7).
 
-    ``valid`` (B,) bool: where false the prior is returned bit for bit (a masked observation
-    contributes nothing).
+    ``valid`` (B,) bool: where false the prior is returned bit for bit.
     """
     m = w.shape[-1]
     denom = prior.cu + var
@@ -73,11 +70,8 @@ def kalman_update(prior: Belief, w: torch.Tensor, var: torch.Tensor, valid: torc
 def batch_update(prior: Belief, w: torch.Tensor, var: torch.Tensor, valid: torch.Tensor) -> Belief:
     """Condition on a set of latent observations at once (MTS3's batched task update).
 
-    w, var: (N, B, m); valid: (N, B). The paper adds the observations' precisions to the prior's,
-    Λ⁺ = Λ⁻ + Σ_t Hᵀ σ_t⁻¹ H and μ⁺ = μ⁻ + Σ⁺ Σ_t Hᵀ σ_t⁻¹ (w_t − H μ⁻). Because every w_t sees
-    the same H, this equals one Kalman update with the precision-weighted mean of the set and the
-    summed precision; that form is used here, as it needs no inversion of the prior covariance.
-    A sample whose whole set is masked keeps its prior exactly.
+    w, var: (N, B, m); valid: (N, B). Computed as one Kalman update with the set's precision-weighted
+    mean and summed precision, equal to the paper's precision form without inverting the prior.
     """
     precision = torch.where(valid[..., None], 1.0 / var, torch.zeros_like(var))
     total = precision.sum(dim=0)
@@ -88,21 +82,16 @@ def batch_update(prior: Belief, w: torch.Tensor, var: torch.Tensor, valid: torch
 
 
 def bayesian_aggregation(x: torch.Tensor, var: torch.Tensor, prior_var: float = 1.0) -> tuple[torch.Tensor, torch.Tensor]:
-    """Posterior of a latent a ~ N(0, prior_var) given the set x_t ~ N(a, var_t) (Volpp et al. 2021).
-
-    x, var: (N, B, n) -> mean, var (B, n). MTS3 infers its abstract action α_k this way from the
-    window's encoded actions: σ_α = (1/σ0 + Σ 1/σ_t)⁻¹, μ_α = σ_α Σ x_t / σ_t.
-    """
+    """Posterior of a ~ N(0, prior_var) given x_t ~ N(a, var_t) (Volpp et al. 2021): x, var (N, B, n) -> (B, n)."""
     precision = 1.0 / var
     post_var = 1.0 / (1.0 / prior_var + precision.sum(dim=0))
     return post_var * (precision * x).sum(dim=0), post_var
 
 
 def linear_transform(mats: tuple[torch.Tensor, torch.Tensor], b: Belief) -> Belief:
-    """N(M z, M Σ Mᵀ) for a 2x2-block matrix M, keeping only the diagonals of the result's blocks.
+    """N(M z, M Σ Mᵀ) for a 2x2-block M, keeping the blocks' diagonals (RKN supplement eqs. 10-12).
 
-    ``mats`` = (Mᵀ (2m, 2m), K (3m, 3m)) from :func:`block_operators`. This is the predict step
-    of RKN (supplement eqs. 10-12) that MTS3 uses for every transition (A, C, X, Y).
+    ``mats`` = (Mᵀ (2m, 2m), K (3m, 3m)) from :func:`block_operators`.
     """
     mean_t, cov_op = mats
     m = b.cu.shape[-1]
@@ -112,12 +101,7 @@ def linear_transform(mats: tuple[torch.Tensor, torch.Tensor], b: Belief) -> Beli
 
 def block_operators(a11: torch.Tensor, a12: torch.Tensor, a21: torch.Tensor, a22: torch.Tensor
                     ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Precompute the operators of :func:`linear_transform` once per forward pass.
-
-    The new σu_i, σl_i, σs_i are quadratic forms of row i of the blocks with each 2x2 input block,
-    linear in (σu, σl, σs); stacking their coefficients gives one (3m, 3m) matrix, so a predict
-    step is two matmuls.
-    """
+    """The operators of :func:`linear_transform`, once per forward pass (two matmuls per predict)."""
     mean_t = torch.cat([torch.cat([a11, a12], 1), torch.cat([a21, a22], 1)], 0).T
     rows_u = torch.cat([a11 * a11, a12 * a12, 2.0 * a11 * a12], 1)
     rows_l = torch.cat([a21 * a21, a22 * a22, 2.0 * a21 * a22], 1)

@@ -1,37 +1,10 @@
-"""MTS3 as the dynamics of the MPPI planner, with a TD-MPC2 model's reward, value and policy
-(the TAWM paper's Appendix D: "we replaced our dynamic model with MTS3 and kept all other
-components unchanged, including the planner (MPPI) and learned value and reward functions").
+"""MTS3 as the dynamics of the MPPI planner, with a TD-MPC2 model's reward, value and policy.
 
-:class:`Mts3Planning` follows ``tawm_models.planner.PlanningModel``. Its "latent" is a flat
-tensor packing, per sample: the 39-D observation handed to the TD-MPC2 model, MTS3's worker
-belief z_t (mean 2m, σu σl σs m each), the task belief l_k of z_t's window (same layout) and
-the position of step t in its window. ``dynamics(z, a, dt)`` runs MTS3's priors (future
-observations are unseen) round(dt / Δt_train) times, at least once, with ``a`` held (Appendix D);
-reward, value and policy are the TD-MPC2 model's, on the encoding of that observation.
-
-MTS3 filters a history, which MPPI's protocol does not carry, so the adapter keeps one per
-environment, on the Δt_train grid, window-aligned and cut to ``history_windows`` whole windows
-plus the current one. The closed-loop runner must tell it what happened:
-
-    z = adapter.encode(obs)          # MPPI.plan calls it; appends obs to each env's history
-    adapter.commit(action, dt)       # after each env step: the action held for dt (m fine
-                                     # steps; the m - 1 unobserved observations are masked)
-    adapter.reset(envs)              # at an episode's start, beside MPPI.reset(envs)
-
-Choices the published method does not make for us (it is not a planner), and why:
-- The task prior of a window that starts during planning needs that window's abstract action,
-  aggregated from all of its actions, which a plan of a few steps does not have: the action of
-  the window's first step is taken as held over the window (zero-order hold, as every step is).
-  Likewise, in ``encode``, the current window's abstract action takes the actions not chosen
-  yet (from the current step to the window's end) as the last applied one, held. With
-  actions held over windows both are exact: the adapter then reproduces ``Mts3Learner.predict``
-  (tested).
-- At a control period dt = m·Δt_train the environment does not observe in between, so MTS3's
-  observed inputs carry the frame dt earlier in their previous-frame block, not Δt_train
-  earlier: what a deployed MTS3 sees at that rate.
-- The observation given to the TD-MPC2 model after a step is (predicted frame, the frame one
-  planning step earlier, goal): its previous-frame block is one control period old, as the
-  TD-MPC2 model's inputs are (docs/design.md §3); the goal is the observed one (it never moves).
+The TAWM paper's Appendix D. MPPI's protocol carries no history, so :class:`Mts3Planning` keeps one
+per environment: call ``encode(obs)`` (MPPI.plan does), ``commit(action, dt)`` after each env step
+and ``reset(envs)`` at an episode's start. The choices the published method leaves open (abstract
+actions of windows entered while planning, inputs at a control period of m·Δt_train) are in
+docs/mts3.md.
 """
 
 from __future__ import annotations
@@ -49,8 +22,7 @@ FRAME = 18  # docs/design.md §3: current frame, previous frame (18 each), goal 
 
 
 class LatentHeads:
-    """Reward, value and policy of the TD-MPC2 model ``self.latent`` on the observation a packed
-    MTS3 state starts with (its first ``self.obs_dim`` entries)."""
+    """Reward, value and policy of the TD-MPC2 model ``self.latent`` on a packed state's observation."""
 
     def predicted_obs(self, z: torch.Tensor) -> torch.Tensor:
         """The observation that reward, value and policy see: (..., obs_dim)."""
@@ -89,7 +61,7 @@ class Mts3Planning(LatentHeads):
         self.fine_steps = 0  # MTS3 applications made by dynamics() so far (for tests and costs)
         self.reset()
 
-    # -- history ------------------------------------------------------------------------------------
+    # -- history
     def reset(self, envs: list[int] | torch.Tensor | None = None) -> None:
         """Forget the history of ``envs`` (all when None): a new episode starts there."""
         ids = range(self.n_envs) if envs is None else [int(e) for e in torch.as_tensor(envs).reshape(-1)]
@@ -126,7 +98,7 @@ class Mts3Planning(LatentHeads):
             w = self.window
             self._obs[e], self._valid[e], self._act[e] = self._obs[e][w:], self._valid[e][w:], self._act[e][w:]
 
-    # -- packing --------------------------------------------------------------------------------
+    # -- packing
     def _pack(self, obs: torch.Tensor, worker: Belief, task: Belief, phase: torch.Tensor) -> torch.Tensor:
         return torch.cat([obs, *worker, *task, phase[..., None]], dim=-1)
 
@@ -158,7 +130,7 @@ class Mts3Planning(LatentHeads):
             out.append(self._pack(obs[e : e + 1].to(dev, torch.float32), worker, task, phase))
         return torch.cat(out)
 
-    # -- the planner's protocol -------------------------------------------------------------------
+    # -- the planner's protocol
     @torch.no_grad()
     def dynamics(self, z: torch.Tensor, a: torch.Tensor, dt: float) -> torch.Tensor:
         """Beliefs after holding ``a`` for dt: MTS3's prior steps, round(dt/Δt_train) of them."""
@@ -189,17 +161,17 @@ class Mts3Planning(LatentHeads):
 
 def load_mts3_planning(mts3_path: str | Path, latent_path: str | Path, n_envs: int = 1, device: str = "auto",
                        mode: str | None = None) -> tuple[Mts3Planning, dict]:
-    """An MTS3 checkpoint's dynamics with a TD-MPC2 checkpoint's reward, value and policy
-    (``mode``: the fixed-Δt TD-MPC2 model's direct or adjusted; time-aware ones ignore it).
-    Returns the adapter and both checkpoints' metadata."""
+    """An MTS3 checkpoint's dynamics with a TD-MPC2 checkpoint's reward, value and policy.
+
+    Returns the adapter and both checkpoints' metadata.
+    """
     learner, latent, info = load_pair(mts3_path, latent_path, device, mode)
     return Mts3Planning(learner, latent, n_envs), info
 
 
 def load_pair(mts3_path: str | Path, latent_path: str | Path, device: str = "auto",
               mode: str | None = None) -> tuple[Mts3Learner, WorldModelPlanning, dict]:
-    """(MTS3 learner, TD-MPC2 planning model, both checkpoints' metadata), refusing a pair of
-    different tasks or a first checkpoint that is not MTS3 (one line each)."""
+    """(MTS3 learner, TD-MPC2 planning model, metadata); refuses mismatched tasks in one line."""
     from tawm_data.errors import UserError
     from tawm_models.checkpoint import load_checkpoint
     from tawm_models.device import resolve_device
