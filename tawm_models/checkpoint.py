@@ -1,21 +1,9 @@
 """Checkpoints with provenance: weights and training state beside the config that made them,
 package versions, the dataset's fingerprint and split, and the git commit.
 
-A checkpoint is a ``torch.save`` of plain types and tensors (loadable with
-``weights_only=True``)::
-
-    format      "tawm-checkpoint/1"
-    kind        learner kind ("tawm", "fixed", ...)
-    update      updates done
-    config      the TrainConfig as a dict (tawm_models.config.config_dict)
-    model       {"time_aware", "train_dt", "obs_dim", "action_dim", "arch" (resolved widths),
-                 "dt_train" (description of the training Δt distribution)}
-    dataset     {"path", "task", "physics_dt", "fingerprint", "n_episodes", "split"}
-    provenance  {"versions", "git_commit", "saved_at"}
-    (checkpoints/best.pt is a copy of the update checkpoint with the lowest held-out validation
-    metric, trainer.best = {"update", "metric", "value"}; loading a run folder loads it)
-    learner     the learner's state_dict
-    trainer     the trainer's state (RNG states, partial log window, validation metrics)
+A checkpoint is a ``torch.save`` of plain types and tensors (``weights_only=True``) with keys
+format, kind, update, config, model, dataset, provenance, learner and trainer; checkpoints/best.pt
+is a copy of the one with the lowest held-out validation metric.
 """
 
 from __future__ import annotations
@@ -45,8 +33,7 @@ def provenance() -> dict:
 
 
 def save_checkpoint(path: Path, payload: dict) -> Path:
-    """Write ``payload`` (with format and provenance added) atomically: a crash mid-write never
-    leaves a truncated file under ``path``."""
+    """Write ``payload`` (with format and provenance) atomically: never a truncated file."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     payload = {"format": FORMAT, **payload, "provenance": provenance()}
@@ -109,18 +96,16 @@ def latest_checkpoint(run_dir: Path) -> Path:
 
 
 def selected_checkpoint(run_dir: Path) -> Path:
-    """The checkpoint a run folder stands for: the trainer's selection (checkpoints/best.pt, the
-    lowest held-out validation metric) when it made one, else the latest."""
+    """A run folder's checkpoint: the trainer's selection (checkpoints/best.pt), else the latest."""
     folder = run_dir / "checkpoints" if (run_dir / "checkpoints").is_dir() else run_dir
     return folder / BEST if (folder / BEST).is_file() else latest_checkpoint(run_dir)
 
 
 def other_store_note(ckpt: dict, ds: Any, path: str | Path, allow_other_store: bool = False) -> str:
-    """"" if checkpoint ``path`` was trained on the store of Dataset ``ds`` (same fingerprint and h).
+    """"" if checkpoint ``path`` was trained on Dataset ``ds``'s store (fingerprint and h).
 
-    Otherwise its test split indexes other episodes (or its Δt grid another h), so its score
-    would mean nothing: a UserError, or with ``allow_other_store`` the note that says so (to be
-    recorded beside the score)."""
+    Otherwise a UserError, or with ``allow_other_store`` a note to record beside the score.
+    """
     data = ckpt.get("dataset", {})
     h = data.get("physics_dt")
     if data.get("fingerprint") == ds.fingerprint and h is not None and abs(h - ds.physics_dt) <= 1e-12:
@@ -135,11 +120,7 @@ def other_store_note(ckpt: dict, ds: Any, path: str | Path, allow_other_store: b
 
 
 def load_world_model(path: str | Path, device: str = "auto"):
-    """The trained world model of a checkpoint (eval mode) and its metadata (no weights).
-
-    For evaluation and planning: ``model.encode``, ``model.dynamics(z, a, dt)``,
-    ``model.predict_reward``, ``model.Q``, ``model.pi``. A non-TD-MPC2 checkpoint is refused.
-    """
+    """The trained world model of a checkpoint (eval mode) and its metadata; non-TD-MPC2 refused."""
     from tawm_models.world_model import WorldModel
 
     dev = resolve_device(device)

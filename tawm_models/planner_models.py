@@ -1,18 +1,7 @@
 """TD-MPC2 world models as planning models (``tawm_models.planner.PlanningModel``).
 
-- time-aware: every component is conditioned on the planning step Δt.
-- fixed-Δt, ``direct``: one application of D per planning step, whatever its length.
-- fixed-Δt, ``adjusted``: D applied n times per planning step (the paper's purple curves, as in
-  ``evaluate.prediction_error``), n by a named rule (:data:`ADJUST_RULES`, :func:`adjusted_steps`):
-  ``round`` (default) n = max(1, round(Δt / Δt_train)), ``ceil`` n = ⌈Δt / Δt_train⌉ as the
-  authors' planner (edm-wang/TAWM ``tdmpc2.py`` ``_estimate_value``). round is the default because
-  n·Δt_train is then the nearest reachable horizon (off by at most half a training step, either
-  way), where ceil always overshoots, by up to a whole step; both agree when Δt is a multiple of
-  Δt_train. As in the authors' planner the step's reward is predicted once, from the step's first
-  latent, and Q at the end.
-
-A checkpoint loads with :func:`load_planning_model`; MTS3 joins later with an adapter of its own
-(its dynamics beside TD-MPC2's reward, value and policy, as the paper's Appendix D does).
+Time-aware models condition every component on the planning step; a fixed-Δt model applies D once
+per step (``direct``) or n times (``adjusted``, the paper's purple curves; n by :data:`ADJUST_RULES`).
 """
 
 from __future__ import annotations
@@ -32,8 +21,7 @@ ADJUST_RULES = ("round", "ceil")
 
 
 def adjusted_steps(dt: float, train_dt: float, rule: str = "round") -> int:
-    """Applications of a fixed-Δt model per step of ``dt`` in the adjusted mode (``rule``: round
-    or ceil, see the module docstring); the one function the planner and evaluate share."""
+    """Applications of a fixed-Δt model per step of ``dt`` in the adjusted mode; shared with evaluate."""
     ratio = dt / train_dt
     if rule == "round":
         return max(1, round(ratio))
@@ -111,8 +99,7 @@ class WorldModelPlanning:
 
 def load_planning_model(path: str | Path, device: str = "auto", mode: str | None = None,
                         adjust: str = "round") -> tuple[WorldModelPlanning, dict]:
-    """A checkpoint's model as a planning model (mode: time-aware for a time-aware model, else
-    ``mode`` or direct; ``adjust``: the adjusted mode's rule) and the checkpoint's metadata."""
+    """A checkpoint's model as a planning model, and the checkpoint's metadata."""
     from tawm_models.checkpoint import load_world_model
 
     model, info = load_world_model(path, device)

@@ -1,8 +1,6 @@
 """Training, evaluation and open-loop prediction of MTS3 on time-major batches at one Δt.
 
-The protocol the trainer (``python -m tawm_models.train``) plugs in: ``update``, ``evaluate``,
-``predict``, ``state_dict``/``load_state_dict``. Batches carry ``obs`` (L+1, B, D), ``action``
-(L, B, A) and ``dt`` (B,) as CPU tensors (``tawm_data.resample.Batch``).
+Batches carry ``obs`` (L+1, B, D), ``action`` (L, B, A) and ``dt`` (B,) (``tawm_data.resample.Batch``).
 """
 
 from __future__ import annotations
@@ -50,13 +48,11 @@ class Mts3Learner:
         self.train_dt: float | None = None
         self.steps = 0
 
-    # -- the trainer's registry protocol (tawm_models.registry) ------------------------------------
+    # -- the trainer's registry protocol (tawm_models.registry)
     @classmethod
     def from_train_config(cls, kind: str, cfg: Any, obs_dim: int, action_dim: int,
                           device: str | torch.device) -> Mts3Learner:
-        """A learner for ``python -m tawm_models.train --model mts3``: ``cfg.mts3`` at ``cfg.dt.fixed``,
-        seeded by ``cfg.seed + cfg.mts3.seed``. The normalisation is identity until the trainer
-        calls :meth:`fit_to_data` with its split (before the first batch)."""
+        """A learner for ``--model mts3``: ``cfg.mts3`` at ``cfg.dt.fixed``; identity normalisation until fit."""
         mts3 = replace(cfg.mts3, seed=cfg.seed + cfg.mts3.seed)
         learner = cls(mts3, obs_dim, action_dim, torch.zeros(obs_dim), torch.ones(obs_dim), device)
         learner.train_dt = float(cfg.dt.fixed)  # every batch is checked against it from the first on
@@ -64,9 +60,7 @@ class Mts3Learner:
         return learner
 
     def fit_to_data(self, ds: Any, split: Any) -> None:
-        """Trainer hook: refuse a store without sequences of :attr:`horizon` steps at Δt_train in
-        the training (and validation) episodes, then set the observation normalisation from the
-        training split (stored in the model's buffers, so in every checkpoint)."""
+        """Refuse a store without :attr:`horizon`-step sequences at Δt_train; normalise by the training split."""
         from tawm_models.mts3.data import check_sequences, training_normalisation
 
         if self.train_dt is None:
@@ -84,13 +78,11 @@ class Mts3Learner:
 
     @property
     def selection_metric(self) -> str:
-        """Validation metric the trainer selects checkpoints by: the held-out open-loop NLL after
-        a context of 2·H observations (what prediction uses), or the one-step NLL when the
-        sequences are too short for it. MTS3 overfits our small stores (issue 13), so the last
-        checkpoint is not the one to use. The authors' trainer (ALRhub/MTS3, repre_learn_mts3.py)
-        likewise keeps the model with the best validation loss; theirs is the masked-imputation
-        NLL (our ``loss``, --select-by loss), ours the open-loop prediction the evaluations score.
-        Their other regularisers, observation and window masking and the gradient clip, are on."""
+        """Validation metric for checkpoint selection: held-out open-loop NLL after 2·H observations.
+
+        The one-step NLL when sequences are too short. MTS3 overfits small stores, so the last checkpoint
+        is not the one to use (the authors' trainer also keeps the best validation loss).
+        """
         return "nll_open_loop" if self.horizon > 2 * self.cfg.window else "nll"
 
     @property
@@ -98,7 +90,7 @@ class Mts3Learner:
         """Steps L of the training sequences (obs has L+1): window · sequence_windows."""
         return self.cfg.window * self.cfg.sequence_windows
 
-    # -- inputs ---------------------------------------------------------------------------------
+    # -- inputs
     def _check_dt(self, batch: Any) -> None:
         """MTS3 has no Δt input: every batch must be at the one Δt it was trained on."""
         dt = getattr(batch, "dt", None)
@@ -122,9 +114,7 @@ class Mts3Learner:
         return obs[:-1], action, obs[1:]
 
     def window_mask_rate(self, update: int | None = None) -> float:
-        """The curriculum's upper end r of the window-mask rate at ``update`` (default: the
-        updates done): window_mask_start raised by window_mask_step every window_mask_every
-        updates up to window_mask_max (the authors' task_imp curriculum, counted in updates)."""
+        """The window-mask curriculum's upper end r at ``update`` (the authors' task_imp, in updates)."""
         c = self.cfg
         if c.window_mask_every == 0:
             return c.window_mask_max
@@ -133,9 +123,7 @@ class Mts3Learner:
 
     def training_mask(self, steps: int, batch: int, gen: torch.Generator | None = None,
                       max_rate: float | None = None) -> torch.Tensor:
-        """(steps, batch) bool: single observations hidden at ``obs_mask_rate``, whole windows at a
-        rate drawn from U(0, r), r = ``max_rate`` or the curriculum's (:meth:`window_mask_rate`);
-        window 0 always shown (authors' scheme)."""
+        """(steps, batch) bool mask: single observations and whole windows (window 0 always shown)."""
         c, gen = self.cfg, gen or self.mask_rng
         shown = torch.rand(steps, batch, generator=gen) >= c.obs_mask_rate
         n_windows = -(-steps // c.window)
@@ -145,7 +133,7 @@ class Mts3Learner:
         shown &= window_shown.repeat_interleave(c.window, dim=0)[:steps]
         return shown.to(self.device)
 
-    # -- protocol -------------------------------------------------------------------------------
+    # -- protocol
     def update(self, batch: Any) -> dict[str, float]:
         """One Adam step on the masked-imputation NLL (authors' training objective)."""
         self._check_dt(batch)
@@ -167,10 +155,7 @@ class Mts3Learner:
 
     @torch.no_grad()
     def evaluate(self, batch: Any) -> dict[str, float]:
-        """NLL and RMSE in normalised units: ``loss``, the training objective under masks from a
-        fixed seed (comparable across calls); ``nll``/``rmse`` one step ahead with every
-        observation shown; ``*_open_loop`` over the steps after a context of 2·H observations
-        (the authors' multi-step protocol), when the sequence is longer than that."""
+        """NLL and RMSE (normalised units): ``loss`` under fixed-seed masks, ``nll``/``rmse`` one step, ``*_open_loop``."""
         self._check_dt(batch)
         self.model.eval()
         obs, action, target = self._sequences(batch)
@@ -195,9 +180,7 @@ class Mts3Learner:
                 actions_future: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Open-loop N(o_C..o_{C+F-1}) in observation units, (F, B, D) mean and variance.
 
-        obs_context (C, B, D) = o_0..o_{C-1} (the authors evaluate with C = 2·H);
-        actions_context (C-1, B, A) = a_0..a_{C-2}; actions_future (F, B, A) = a_{C-1}..a_{C+F-2}.
-        Future steps are masked observations: the worker and task SSMs run on their priors.
+        obs_context (C, B, D); actions_context (C-1, B, A); actions_future (F, B, A).
         """
         c, f = obs_context.shape[0], actions_future.shape[0]
         if f < 1:

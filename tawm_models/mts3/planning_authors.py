@@ -1,21 +1,8 @@
 """The TAWM authors' own MTS3-MPPI planner (edm-wang/TAWM ``MTS3/eval_mts3_multidt.py``), by name.
 
-What their script does, and this class with it:
-- MTS3 is run on the episode's whole history, one observation and one action per environment
-  step whatever the step's Δt (their ``obs_history``/``act_history``), every input shown;
-- a planning step of Δt applies MTS3 ⌈Δt/Δt_train⌉ times with its action held (their
-  ``eval_steps_adjusted``), and each predicted mean is appended to the history as an *observed*
-  input of the next application (``obs_history = cat([obs_history, obs_next])``, valid all True);
-- reward and value are a fixed-Δt TD-MPC2 model's, on its encoding of the observation at the
-  step's start; policy trajectories are off (``num_pi_trajs = 0``: the caller's MPPI settings);
-- the episode starts with 2·H zero-action steps at the default Δt that fill the history
-  (the runner's warm-up: ``warm_up``).
-
-One deviation: their terminal value Q(z, π(z)) is taken at the last step's *start* latent (the
-loop never encodes the final prediction); here MPPI's value is at the rollout's end, as TD-MPC2's.
-
-Packing for MPPI: a sample's "latent" is its rollout so far, [o_cur (D), then per applied step
-(predicted o (D), action (A))], growing by D + A per application; the history is per environment.
+MTS3 runs on the episode's whole history, one entry per env step; a planning step applies it
+⌈Δt/Δt_train⌉ times, each prediction fed back as an observed input; reward and value are a
+fixed-Δt TD-MPC2 model's. A sample's "latent" is its rollout so far: [o_cur, (o, a) per step].
 """
 
 from __future__ import annotations
@@ -81,8 +68,7 @@ class Mts3AuthorsPlanning(LatentHeads):
 
     @torch.no_grad()
     def dynamics(self, z: torch.Tensor, a: torch.Tensor, dt: float) -> torch.Tensor:
-        """(E, N, ·) rollouts after ⌈dt/Δt_train⌉ applications of MTS3 with ``a`` held, each
-        prediction appended as an observed input."""
+        """(E, N, ·) rollouts after ⌈dt/Δt_train⌉ applications of MTS3 with ``a`` held."""
         E, N = z.shape[:2]
         model, dev, D, A = self.mts3, self.mts3.obs_mean.device, self.obs_dim, self.action_dim
         hist_obs = torch.stack([torch.stack(h) for h in self._obs]).to(dev)  # (E, T+1, D)
@@ -103,8 +89,7 @@ class Mts3AuthorsPlanning(LatentHeads):
 
 def load_mts3_authors_planning(mts3_path: str | Path, latent_path: str | Path, n_envs: int = 1,
                                device: str = "auto") -> tuple[Mts3AuthorsPlanning, dict]:
-    """The authors' MTS3-MPPI planner from an MTS3 and a fixed-Δt TD-MPC2 checkpoint (refused
-    otherwise, in one line, as their script loads a fixed-Δt one)."""
+    """The authors' MTS3-MPPI planner from an MTS3 and a fixed-Δt TD-MPC2 checkpoint."""
     from tawm_data.errors import UserError
     from tawm_models.mts3.planning import load_pair
 
