@@ -1,7 +1,6 @@
 """Elementwise pieces of TD-MPC2's networks: symlog/symexp, SimNorm's grouped softmax, Mish.
 
-They sit apart from :mod:`tawm_models.layers` so that :mod:`tawm_models.fused` (which falls back to
-:func:`mish`) and the layers both import them, and neither imports the other.
+Apart from :mod:`tawm_models.layers` so that :mod:`tawm_models.fused` and the layers both import them.
 """
 
 from __future__ import annotations
@@ -21,9 +20,7 @@ def symexp(x: torch.Tensor) -> torch.Tensor:
 
 
 class _SimNormFn(torch.autograd.Function):
-    """Softmax over groups, each group shifted by its own max (so every group's largest term is
-    exp(0) = 1 and no group sum underflows, however far groups sit apart). torch's softmax kernel
-    is slow for an inner dimension of 8 on CPU (~10x here)."""
+    """Softmax over groups, each shifted by its own max (torch's kernel is slow for groups of 8 on CPU)."""
 
     @staticmethod
     def forward(ctx, x: torch.Tensor, group: int) -> torch.Tensor:
@@ -63,11 +60,7 @@ class SimNorm(nn.Module):
 
 
 class _MishFn(torch.autograd.Function):
-    """Mish(x) = x·tanh(softplus(x)) from vectorised exp/log1p/tanh/sigmoid passes.
-
-    torch's fused CPU mish kernel is not vectorised: forward and backward cost ~3x these
-    elementwise passes here. Large x is safe (exp -> inf, log1p -> inf, tanh -> 1).
-    """
+    """Mish(x) = x·tanh(softplus(x)) from vectorised passes (torch's CPU mish is not vectorised)."""
 
     @staticmethod
     def forward(ctx, x: torch.Tensor) -> torch.Tensor:

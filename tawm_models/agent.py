@@ -1,13 +1,7 @@
 """TD-MPC2's losses and update on batches of sequences (Hansen et al., 2024, §3 and App. A).
 
-One update: latent rollout over the horizon with consistency loss against the encoded next
-observations, two-hot reward and TD value cross-entropies (TD target from the Polyak target Q
-with the min of two random heads), all weighted by rho**t; then the policy prior's update
-(maximise Q scaled by its running 5-95 % range, plus an entropy bonus, plus the offline options'
-behaviour-cloning term); then the target update. Beyond TD-MPC2, a frame loss (frame_coef): a
-linear decoder of the observed frame from every latent of the rollout. With a time-aware model every term is
-conditioned on the sequence's Δt. Offline options (LearnerConfig): bc_coef (TD3+BC), pi_ema (an averaged prior),
-value_target dataset with expectile (in-sample, IQL-style).
+Beyond TD-MPC2: a frame loss (frame_coef), Δt conditioning of every term for a time-aware model,
+and the offline options of LearnerConfig (bc_coef, pi_ema, value_target dataset with expectile).
 """
 
 from __future__ import annotations
@@ -26,8 +20,7 @@ from tawm_models.world_model import WorldModel
 
 
 class RunningScale:
-    """Running estimate of the 5-95 % percentile range of Q (clamped at >= 1), Polyak-averaged;
-    the policy loss divides Q by it so that its scale does not depend on the task's rewards."""
+    """Polyak-averaged 5-95 % range of Q (>= 1): the policy loss divides Q by it."""
 
     def __init__(self, polyak: float, device: torch.device) -> None:
         self.polyak = polyak
@@ -51,16 +44,13 @@ def _adam(params, lr: float, device: torch.device, **kw) -> torch.optim.Adam:
 
 
 class TDMPC2Learner:
-    """A world model and its optimisers. ``update(batch)`` trains on one batch and returns the
-    loss components as floats; ``evaluate(batch)`` computes the same losses without training.
+    """A world model and its optimisers: ``update(batch)`` trains, ``evaluate(batch)`` only scores.
 
-    A batch is ``tawm_data.resample.Batch``-like: obs (H+1, B, obs_dim), action (H, B, A),
-    reward (H, B), dt (B,) seconds.
+    A batch: obs (H+1, B, obs_dim), action (H, B, A), reward (H, B), dt (B,) seconds.
     """
 
     selection_metric = "model_loss"
-    """Validation metric the trainer selects checkpoints by: the world-model loss without the
-    value term (whose targets move with the target network, so it is no fixed yardstick)."""
+    """Checkpoint-selection metric: the world-model loss without the (moving-target) value term."""
 
     def __init__(self, model_cfg: ModelConfig, cfg: LearnerConfig, obs_dim: int, action_dim: int,
                  time_aware: bool, train_dt: float | None = None, device: str | torch.device = "cpu") -> None:
@@ -80,9 +70,9 @@ class TDMPC2Learner:
         self.cfg, self.device = cfg, torch.device(device)
         self.model = WorldModel(model_cfg, obs_dim, action_dim, time_aware, train_dt).to(self.device)
         m = self.model
-        # --learner.frame-coef's decoder: the learner's, not the model's (evaluations fit their own readout)
+        # --learner.frame-coef's decoder: the learner's, not the model's
         self.decoder = nn.Linear(m.cfg.latent_dim, FRAME_DIM).to(self.device) if cfg.frame_coef > 0 else None
-        # its targets' scale: the mean per-dimension variance of the training batches seen so far
+        # its targets' scale: the mean per-dimension variance of the training batches so far
         self.frame_var, self.frame_batches = torch.zeros(FRAME_DIM, device=self.device), 0
         self.optim = _adam([
             {"params": list(m._encoder.parameters()), "lr": cfg.lr * cfg.enc_lr_scale},
@@ -96,7 +86,7 @@ class TDMPC2Learner:
         self.rho = cfg.rho ** torch.arange(cfg.horizon + 1, device=self.device, dtype=torch.float32)
         self.updates = 0
 
-    # -- the protocol the trainer relies on ---------------------------------------------------
+    # -- the protocol the trainer relies on
     @property
     def time_aware(self) -> bool:
         return self.model.time_aware
@@ -127,8 +117,7 @@ class TDMPC2Learner:
         return batch.reward_integral / self.cfg.dt_ref
 
     def _discount(self, dt: torch.Tensor) -> float | torch.Tensor:
-        """The TD target's discount of the batch (set by _unpack): per step, or per second as
-        discount^(Δt/Δt_ref), (B, 1) broadcasting against (H, B, 1) targets."""
+        """The TD target's discount, (B, 1): per step, or discount^(Δt/Δt_ref) per second."""
         if self.cfg.discount_per == "step":
             return self.cfg.discount
         return (self.cfg.discount ** (dt.double() / self.cfg.dt_ref)).float().unsqueeze(-1)
@@ -168,10 +157,10 @@ class TDMPC2Learner:
         return out
 
     def _frame_loss(self, zs: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
-        """rho-weighted squared error of the decoded latents (H+1, B, L) against the observed frames,
-        per dimension in units of the training batches' std, static dimensions (std < STATIC_STD)
-        left out. A batch's own std would not do: a dimension almost still in one batch (an object
-        at rest) makes any error in it huge, and the loss diverged so on sweep-into's puck."""
+        """rho-weighted squared frame error per dimension in units of the training batches' std.
+
+        Static dimensions (std < STATIC_STD) are left out; a batch's own std made the loss diverge.
+        """
         frame = obs[..., :FRAME_DIM]
         std = self._frame_std(frame)
         keep = std >= STATIC_STD
@@ -179,8 +168,7 @@ class TDMPC2Learner:
         return (err * self.rho[: len(err)]).sum() / len(err)
 
     def _frame_std(self, frame: torch.Tensor) -> torch.Tensor:
-        """The frame loss's per-dimension scale: a training batch first joins the running mean of
-        the batches' variances; evaluation reads that mean (a batch's own, before any training)."""
+        """The frame loss's per-dimension scale: the running mean of training batches' variances."""
         var = frame.detach().reshape(-1, FRAME_DIM).var(dim=0)
         if self.model.training:
             self.frame_batches += 1
@@ -188,8 +176,7 @@ class TDMPC2Learner:
         return (self.frame_var if self.frame_batches else var).sqrt()
 
     def _consistency(self, pred: torch.Tensor, target: torch.Tensor, dt: torch.Tensor | None) -> torch.Tensor:
-        """(H,) mean squared latent error per rollout step, samples weighted by (1/Δt)^p
-        (--learner.consistency-dt-power; mean weight 1, so p = 0 is the plain mean)."""
+        """(H,) mean squared latent error per rollout step, samples weighted by (1/Δt)^p (mean weight 1)."""
         err = (pred - target).square().mean(dim=2)
         if dt is None or self.cfg.consistency_dt_power == 0:
             return err.mean(dim=1)
@@ -197,9 +184,7 @@ class TDMPC2Learner:
         return (err * (w / w.mean()).to(err.dtype)).mean(dim=1)
 
     def _td_target(self, next_z, action, reward, dt, generator) -> torch.Tensor:
-        """r_t + γ Q̄(z_{t+1}, a'): a' from the policy prior (TD-MPC2), or, with value_target
-        dataset, the dataset's own next action a_{t+1} (in-sample, as IQL/SARSA: the target never
-        queries Q at actions the data does not hold), for t < H - 1."""
+        """r_t + γ Q̄(z_{t+1}, a'), a' from the prior (TD-MPC2) or the dataset's a_{t+1} (value_target dataset)."""
         m, cfg = self.model, self.cfg
         if cfg.value_target == "dataset":
             next_z, next_a, reward = next_z[:-1], action[1:], reward[:-1]
@@ -208,9 +193,7 @@ class TDMPC2Learner:
         return reward + self._gamma * m.Q(next_z, next_a, dt, "min", target=True, generator=generator)
 
     def _expectile_weight(self, q_logits: torch.Tensor, td: torch.Tensor) -> torch.Tensor:
-        """IQL's asymmetric weight 2·|τ - 1(td < Q)| per head and sample (1 everywhere at τ = 0.5):
-        with the in-sample target, τ > 0.5 moves Q towards an upper expectile of the dataset's
-        next-action values, an in-support stand-in for the max over actions."""
+        """IQL's asymmetric weight 2·|τ - 1(td < Q)| per head and sample (1 everywhere at τ = 0.5)."""
         tau = self.cfg.expectile
         if tau == 0.5:
             return torch.ones((), device=td.device)
@@ -241,8 +224,7 @@ class TDMPC2Learner:
         q = self.scale(q)
         entropy = ENTROPY[cfg.entropy](info)
         loss = (-(cfg.entropy_coef * entropy + q).mean(dim=(1, 2)) * self.rho[: zs.shape[0]]).mean()
-        # TD3+BC (Fujimoto & Gu, 2021): keep the prior's mean action near the dataset's action at
-        # the same latent; Q is already O(1) through the running scale, so bc_coef is the trade-off.
+        # TD3+BC (Fujimoto & Gu, 2021); Q is O(1) through the running scale, so bc_coef is the trade-off.
         bc = self._bc(info["mu"], data_action)
         loss = loss + cfg.bc_coef * bc
         self.pi_optim.zero_grad(set_to_none=True)
@@ -261,9 +243,7 @@ class TDMPC2Learner:
 
     @torch.no_grad()
     def evaluate(self, batch, seed: int = 0) -> dict[str, float]:
-        """The world-model losses on a batch in eval mode (no dropout), training nothing.
-        The policy samples of the TD target use a private generator seeded by ``seed``, so the
-        result depends only on the weights and the batch."""
+        """The world-model losses on a batch in eval mode, training nothing; seeded TD-target samples."""
         obs, action, reward, dt = self._unpack(batch)
         was_training = self.model.training
         self.model.eval()
@@ -272,16 +252,13 @@ class TDMPC2Learner:
         out = {k: float(v) for k, v in losses.items() if not k.startswith("_")}
         out.update({f"consistency_t{t + 1}": float(v) for t, v in enumerate(losses["_step_consistency"])})
         out.update(self._scores(losses, reward))
-        # the prior's behaviour-cloning error on held-out data: it falls monotonically while the
-        # prior's closed-loop success swings between checkpoints (issue 13), so it is logged, not selected by
+        # the prior's held-out BC error is logged, not selected by (docs/decisions.md, pi_ema)
         out["bc"] = float(self._bc(self.model.pi(losses["_zs"][: action.shape[0]], dt, generator=gen)[1]["mu"], action))
         self.model.train(was_training)
         return out
 
     def _scores(self, losses: dict, reward: torch.Tensor) -> dict[str, float]:
-        """Collapse-proof scores: the consistency error relative to the targets' own spread
-        (1 = no better than predicting their batch mean; a collapsed latent cannot game it) and
-        the R² of the predicted reward (0 = no better than the mean reward)."""
+        """Collapse-proof scores: consistency error relative to the targets' spread, and the reward R²."""
         target, pred = losses["_next_z"], losses["_zs"][1:]
         spread = (target - target.mean(dim=1, keepdim=True)).square().mean()
         rel = (pred - target).square().mean() / spread.clamp_min(1e-12)
@@ -290,8 +267,7 @@ class TDMPC2Learner:
         return {"consistency_rel": float(rel), "reward_r2": float(r2)}
 
     def state_dict(self) -> dict:
-        """With --learner.pi-ema the model's prior is the average (what evaluations load) and
-        ``pi_online`` the weights training continues from."""
+        """With --learner.pi-ema the prior is the average; ``pi_online`` the weights training continues."""
         model = self.model.state_dict()
         out = {"optim": self.optim.state_dict(), "pi_optim": self.pi_optim.state_dict(),
                "scale": self.scale.value.clone(), "updates": self.updates}
@@ -316,8 +292,7 @@ class TDMPC2Learner:
                 raise UserError("this checkpoint was trained without --learner.pi-ema: resume it with the same options")
             self._pi_ema.load_state_dict(self.model._pi.state_dict())
             self.model._pi.load_state_dict(state["pi_online"])
-        # Optimizer.load_state_dict keeps the given tensors (no copy): another live learner's
-        # state would be shared and stepped twice.
+        # Optimizer.load_state_dict keeps the given tensors: copy, or another learner's state is shared.
         self.optim.load_state_dict(copy.deepcopy(state["optim"]))
         self.pi_optim.load_state_dict(copy.deepcopy(state["pi_optim"]))
         self.scale.value.copy_(state["scale"])

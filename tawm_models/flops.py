@@ -1,10 +1,7 @@
 """A matmul FLOP bound for any torch computation: record the matmuls it runs, time them alone.
 
-``record_matmuls(fn)`` runs ``fn`` under a dispatch mode that logs every matrix product aten
-executes (forward and backward: mm, addmm, bmm, baddbmm, mv, addmv) with operand shapes and
-strides. ``time_matmuls(records)`` replays each distinct product on fresh tensors of the same
-shapes in this process and sums the times: no implementation of ``fn`` can be faster than its
-matmuls alone, so the sum is the bound the benchmark compares updates against.
+No implementation of ``fn`` can be faster than its matmuls alone, so their summed replay time is
+the bound the benchmarks compare against.
 """
 
 from __future__ import annotations
@@ -75,8 +72,7 @@ def total_macs(records: Counter[Matmul]) -> int:
 
 def _operands(r: Matmul, device: torch.device) -> tuple[torch.Tensor, torch.Tensor]:
     def make(shape: tuple[int, ...], stride: tuple[int, ...]) -> torch.Tensor:
-        # Keep transposed layouts (they change the kernel); stride-0 (expanded) operands are
-        # replayed contiguous, which is the cost of their materialised form.
+        # Keep transposed layouts (they change the kernel); expanded operands replay contiguous.
         if len(stride) == len(shape) and all(s > 0 for s in stride):
             return torch.empty_strided(shape, stride, device=device).normal_()
         return torch.randn(shape, device=device)

@@ -1,24 +1,9 @@
 """LayerNorm -> affine -> Mish as one CPU kernel, forward and backward (TD-MPC2's hidden layer).
 
-In eager PyTorch this block is ~10 elementwise passes over the activations (LayerNorm, Mish's
-exp/log1p/tanh/mul, and the backward's sigmoid and products): on the CPU those passes, not the
-matmuls, dominate an update. Here each direction is one pass per row while the row is in cache.
-
-The kernel is C, compiled once per machine with the system C compiler into the user's cache and
-loaded with ctypes (no build step, no torch headers); it runs on the OpenMP threads torch uses.
-:func:`ln_mish` uses it only where :func:`enabled` says so, and otherwise runs the eager ops
-(``F.layer_norm`` + :func:`tawm_models.activations.mish`), always for CUDA tensors and other dtypes;
-both paths agree to float32 rounding (tests/tawm_models/test_fused.py).
-
-**The default follows a measurement**: the first process on a machine that needs the choice
-times forward+backward on a (1024, 512) block both ways at its thread count and keeps the faster
-(cached beside the compiled kernel, so every later process makes the same choice; ``choice()``
-returns it with both timings). A machine busy with other work measures nothing and takes the kernel
-until an idle process decides. Here the kernel measured 2.5× faster than the eager ops (1.0 against
-2.6 ms on 1024×384, 1 thread); before its exp was written out (it called scalar ``expf``, and the
-Mish loop did not vectorise) it was 2× slower. ``TAWM_FUSED=1`` or ``0`` overrides the measurement;
-``benchmarks/test_bench_models.py`` times both paths in one run and says whether the default is
-the faster one.
+On the CPU the eager block's ~10 elementwise passes, not the matmuls, dominate an update; the kernel
+makes one pass per row. It is C, compiled once per machine into the user's cache and loaded with
+ctypes. :func:`ln_mish` uses it where :func:`enabled` says so (a per-machine measurement, or
+``TAWM_FUSED=1``/``0``), else the eager ops; both agree to float32 rounding (docs/decisions.md).
 """
 
 from __future__ import annotations
@@ -133,9 +118,7 @@ void ln_mish_backward(const float *x, const float *w, const float *b, const floa
 }
 """
 
-# Not -ffast-math: GCC then links crtfastmath.o, whose constructor turns on flush-to-zero for the
-# whole process when the library loads, changing MuJoCo's and NumPy's arithmetic (subnormals).
-# These flags give the vectoriser the same freedom inside the kernel only.
+# Not -ffast-math: its crtfastmath.o turns on flush-to-zero for the whole process (MuJoCo, NumPy).
 _FLAGS = ["-O3", "-march=native", "-mprefer-vector-width=512", "-fno-math-errno", "-fno-trapping-math",
           "-fassociative-math", "-fno-signed-zeros", "-freciprocal-math", "-fopenmp", "-shared", "-fPIC"]
 _LIB: ctypes.CDLL | None | bool = None  # None: not tried yet; False: unavailable
@@ -205,9 +188,7 @@ def _time_ms(on: bool, x: torch.Tensor, w: torch.Tensor, b: torch.Tensor, g: tor
 
 
 def _busy() -> bool:
-    """Whether other work holds half the cores or more (1-minute load average). Oversubscribed, the
-    kernel's threads lose far more than the eager ops' (2 threads beside the study: 16.0 ms against
-    6.4 ms; idle 0.64 against 2.91 ms), so such a measurement must not decide for the machine."""
+    """Whether other work holds half the cores or more: a measurement then must not decide."""
     try:
         return os.getloadavg()[0] >= 0.5 * (os.cpu_count() or 1)
     except (AttributeError, OSError):  # no load average on this platform
@@ -215,12 +196,11 @@ def _busy() -> bool:
 
 
 def choice() -> dict:
-    """The measured default: ``{"fused": bool, "fused_ms", "eager_ms", "threads"}`` (forward+backward
-    of a (1024, 512) block at this thread count), measured once per machine and thread count on a
-    machine not busy with other work. On a busy one (:func:`_busy`) nothing is measured or kept: the
-    kernel, the faster path wherever it was measured idle, holds for this process (``"busy": True``),
-    so processes started beside each other still take one path (a cell's result must not depend on
-    the worker it ran in), and the first idle process decides for the machine."""
+    """The measured default ``{"fused", "fused_ms", "eager_ms", "threads"}``, once per machine and threads.
+
+    On a busy machine (:func:`_busy`) nothing is kept and the kernel holds for this process, so
+    processes started together take one path.
+    """
     global _CHOICE
     threads = torch.get_num_threads()
     if _CHOICE is not None and _CHOICE["threads"] == threads:
@@ -258,8 +238,7 @@ def choice() -> dict:
 
 
 def enabled() -> bool:
-    """Whether :func:`ln_mish` runs the kernel: :func:`use`, else ``TAWM_FUSED=1``/``0``, else the
-    measured :func:`choice`; never when the kernel is unavailable."""
+    """Whether :func:`ln_mish` runs the kernel: :func:`use`, else ``TAWM_FUSED``, else :func:`choice`."""
     if _FORCED is not None:
         on = _FORCED
     elif os.environ.get("TAWM_FUSED") in ("0", "1"):

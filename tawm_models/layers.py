@@ -1,9 +1,4 @@
-"""TD-MPC2's building blocks (Hansen et al., 2024): normed MLPs, SimNorm, an ensemble, two-hot.
-
-Written for this project from the TD-MPC2 paper's description; the recipe is theirs:
-``Linear -> (Dropout) -> LayerNorm -> Mish`` hidden layers, a SimNorm latent (softmax over
-groups of 8), and reward/value heads that classify a symlog-scaled target into 101 bins.
-"""
+"""TD-MPC2's building blocks (Hansen et al., 2024): normed MLPs, SimNorm, an ensemble, two-hot."""
 
 from __future__ import annotations
 
@@ -23,11 +18,7 @@ class Mish(nn.Module):
 
 
 def dropout(x: torch.Tensor, p: float, training: bool = True) -> torch.Tensor:
-    """Inverted dropout with exact per-element Bernoulli(p) drops, drawn as geometric gaps.
-
-    The gaps between dropped elements of a Bernoulli(p) sequence are Geometric(p), so ~n·p
-    uniform draws replace n (F.dropout's per-element draw is ~4x slower here at p = 0.01).
-    """
+    """Inverted dropout drawn as Geometric(p) gaps between drops (F.dropout is ~4x slower at p = 0.01)."""
     if not training or p <= 0.0:
         return x
     n = x.numel()
@@ -76,12 +67,10 @@ def mlp(in_dim: int, hidden: list[int], out_dim: int, out_act: nn.Module | None 
 
 
 class EnsembleMLP(nn.Module):
-    """``n`` independent MLPs with the layout of :func:`mlp` (hidden NormedLinear, Linear out),
-    stored as stacked tensors so that heads run as batched matmuls and can be subsampled.
+    """``n`` independent MLPs in :func:`mlp`'s layout, stacked: heads run as batched matmuls.
 
-    ``forward(x, heads, detach)`` returns ``(len(heads), *x.shape[:-1], out_dim)``. ``detach``
-    uses the parameters without gradient (TD-MPC2's policy loss differentiates Q only through
-    its action input).
+    ``forward(x, heads, detach)`` -> ``(len(heads), *x.shape[:-1], out_dim)``; ``detach`` uses the
+    parameters without gradient (TD-MPC2's policy loss).
     """
 
     def __init__(self, n: int, in_dim: int, hidden: list[int], out_dim: int, dropout: float = 0.0) -> None:
@@ -129,8 +118,7 @@ def init_weights(module: nn.Module) -> None:
 
 
 class TwoHot:
-    """Two-hot classification of scalars in symlog space over ``num_bins`` bins on [vmin, vmax]
-    (TD-MPC2's reward and value heads). Targets are encoded as two adjacent bins' weights."""
+    """Two-hot classification of symlog scalars over ``num_bins`` bins on [vmin, vmax] (TD-MPC2's heads)."""
 
     def __init__(self, num_bins: int = 101, vmin: float = -10.0, vmax: float = 10.0) -> None:
         if num_bins < 2:
@@ -162,11 +150,7 @@ class TwoHot:
         return symexp((torch.softmax(logits, dim=-1) @ self.bins(logits)).unsqueeze(-1))
 
     def cross_entropy(self, logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-        """Soft cross-entropy of logits against the two-hot encoding of (..., 1) ``target``.
-
-        Gathers the two non-zero bins instead of materialising the encoding; equal to
-        ``-(encode(target) * log_softmax(logits)).sum(-1, keepdim=True)``.
-        """
+        """Soft cross-entropy of logits against the two-hot encoding of (..., 1) ``target``, by gather."""
         logp = torch.log_softmax(logits, dim=-1)
         idx, off = self._index(target.expand(*logits.shape[:-1], 1))
         lo, hi = logp.gather(-1, idx), logp.gather(-1, idx + 1)

@@ -1,9 +1,7 @@
 """Acting with a trained checkpoint's policy prior, e.g. to record a half-trained agent's data.
 
-:class:`CheckpointPolicy` has the recorder's policy interface (``needs_obs``,
-``act(obs, hold_dt)``, see tawm_data.policies) so ``--policy checkpoint:PATH`` can construct it.
-Wiring that option into the recorder is tawm_data's change (not made here). MPPI planning over
-the model is issue 8's planner, not this class.
+:class:`CheckpointPolicy` has the recorder's policy interface (tawm_data.policies), so
+``--policy checkpoint:PATH`` can construct it; MPPI planning is :mod:`tawm_models.planner`.
 """
 
 from __future__ import annotations
@@ -17,12 +15,10 @@ from tawm_models.checkpoint import load_world_model
 
 
 class CheckpointPolicy:
-    """The policy prior p(z, Δt) of a checkpoint: its mean action (``sample=False``) or a seeded
-    sample. A time-aware model is given the hold's duration as Δt; a fixed-Δt model acts as
-    trained whatever the hold (it cannot take another Δt).
+    """The policy prior of a checkpoint: its mean action, or a seeded sample (``sample=True``).
 
-    The observation should be docs/design.md §3's at the control period the model acts at (previous
-    frame one period earlier); the recorder's scripted policies get the frame 12.5 ms earlier.
+    A time-aware model gets the hold's duration as Δt; the observation should be docs/design.md §3's
+    at the control period the model acts at.
     """
 
     needs_obs = True

@@ -1,10 +1,7 @@
 """``python -m tawm_models.train``: train a world model offline from a tawm store.
 
-With no arguments it trains a small (preset 1) time-aware model on ``data/lever-pull-v3.zarr``
-for 2000 updates (about 3 minutes on 2 idle CPU cores). Outputs in the run folder (``--out``):
-``config.json``, ``metrics.csv`` (tidy: update, split, wall_s, metric, value; training means
-every --log-every updates, validation losses on held-out episodes at update 0 and at every
-checkpoint) and ``checkpoints/update_NNNNNNNN.pt`` (tawm_models.checkpoint).
+Writes ``config.json``, ``metrics.csv`` (update, split, wall_s, metric, value) and
+``checkpoints/update_NNNNNNNN.pt`` (tawm_models.checkpoint) to the run folder (``--out``).
 """
 
 from __future__ import annotations
@@ -83,8 +80,7 @@ def dt_stages(cfg: TrainConfig, time_aware: bool) -> list[tuple[int, DtSampler]]
 
 
 def training_subset(ds: Dataset, train: np.ndarray, n: int | None, seed: int) -> np.ndarray:
-    """``n`` episodes of the training split, stratified by behaviour kind: each kind's share
-    (largest remainders) from the front of one seeded order per kind; all of them when None."""
+    """``n`` training episodes stratified by behaviour kind, extending smaller counts (None: all)."""
     if n is None:
         return train
     if not 1 <= n <= len(train):
@@ -100,8 +96,7 @@ def training_subset(ds: Dataset, train: np.ndarray, n: int | None, seed: int) ->
 
 
 def _check_dt_range(ds: Dataset, sampler: SequenceSampler) -> None:
-    """Refuse a Δt range reaching past the store's longest hold: no draw there has data, so all
-    would snap to one Δt (inside the range, a draw snaps to the nearest Δt with data, by design)."""
+    """Refuse a Δt range reaching past the store's longest hold (every draw there would snap to one Δt)."""
     dt, top = sampler.dt, ds.max_k * ds.physics_dt
     if dt.kind != "choice" and dt.high > top * (1 + 1e-9):
         raise UserError(f"--dt.high {format_ms(dt.high)} is beyond the data: the holds in {ds.path} last at most "
@@ -235,8 +230,7 @@ def _restore_rng(run: Run, state: dict) -> None:
 
 
 def _check_same_store(ckpt: dict, ds: Dataset, out: Path) -> None:
-    """The arguments name the store by path only: one recorded again there (another recipe or seed)
-    would have the run go on training the old model on other episodes, under the old split."""
+    """Refuse a store recorded again since the run began: training would go on under the old split."""
     trained = ckpt.get("dataset", {}).get("fingerprint")
     if trained != ds.fingerprint:
         raise UserError(f"{out} was trained on another recording of {ds.path} (fingerprint {str(trained)[:12]}, now "

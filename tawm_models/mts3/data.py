@@ -1,10 +1,5 @@
-"""What MTS3 needs from a tawm store before training: long exact sequences at one Δt, and the
-observation normalisation of the training split.
-
-MTS3 trains on sequences of H·W steps (window × windows per sequence) at one Δt, far longer
-than TD-MPC2's horizon of 3, and a store's holds may not fall on that Δt's grid for that long;
-the check below says so in one line, with the longest sequence there is and the Δt values
-that have enough, instead of letting the sampler search every Δt at that length.
+"""What MTS3 needs from a tawm store: long exact sequences at one Δt, and the training split's
+observation normalisation; a store without them is refused in one line.
 """
 
 from __future__ import annotations
@@ -17,11 +12,7 @@ from tawm_data.units import format_ms
 
 
 def longest_sequence(ds, k: int, episodes: np.ndarray | None = None) -> int:
-    """Steps of the longest exact sequence at Δt = k·h in ``episodes`` (0: not one transition).
-
-    A sequence is a chain of rows i, i+k, i+2k, ... each with ``rem >= k``; chains of one
-    residue class mod k are runs in ``ok[r::k]`` (exact transitions never leave an episode).
-    """
+    """Steps of the longest exact sequence at Δt = k·h in ``episodes`` (0: not one transition)."""
     ok = ds.rem >= k
     if episodes is not None:
         ok &= np.isin(ds.episode_of_row, episodes)
@@ -36,8 +27,7 @@ def longest_sequence(ds, k: int, episodes: np.ndarray | None = None) -> int:
 
 
 def check_sequences(ds, dt: float, steps: int, episodes: np.ndarray, what: str, window: int) -> int:
-    """k of ``dt`` if ``episodes`` hold an exact sequence of ``steps`` steps there, else a
-    one-line UserError with the longest there and the Δt values that have enough."""
+    """k of ``dt`` if ``episodes`` hold an exact ``steps``-step sequence there, else a one-line UserError."""
     k = ds.k_of(dt)
     if ds.sequence_mask(k, steps, episodes).any():
         return k
@@ -58,7 +48,6 @@ def obs_normalisation(obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 def training_normalisation(ds, k: int, episodes: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
-    """Mean and std of every observation of the training episodes as seen at period k·h (the
-    previous-frame block is k steps back), so the statistics are those of MTS3's inputs."""
+    """Mean and std of the training episodes' observations at period k·h (MTS3's inputs)."""
     rows = np.flatnonzero(np.isin(ds.episode_of_row, episodes))
     return obs_normalisation(torch.from_numpy(ds.obs_at(rows, np.full_like(rows, k))))

@@ -1,9 +1,7 @@
 """MTS3's learned pieces: encoders, decoder, control network, block transitions, process noise.
 
-Shapes and activations follow the authors' code (ALRhub/MTS3 ``propEncoder``, ``propDecoder``,
-``gaussian_marginalization``): ReLU MLPs, softplus + 1e-4 variances, an elu+1 parametrised
-process noise; the encoders' latent means without a LayerNorm by default (every MTS3 config of
-theirs has ``out_norm: 'none'``; ``'post'``, the option here, is in their ACRKN/HiP-RSSM configs).
+Shapes and activations follow the authors' code (ALRhub/MTS3): ReLU MLPs, softplus + 1e-4
+variances, an elu+1 parametrised process noise.
 """
 
 from __future__ import annotations
@@ -72,10 +70,8 @@ class ControlNet(nn.Module):
 class BlockTransition(nn.Module):
     """A learned 2x2-block linear map [[M11, M12], [M21, M22]] between 2·m latents.
 
-    Initialised as the authors do (W11 = W22 = 0, W12 = 0.2 I, W21 = -0.2 I); every block is
-    band ⊙ W, and with ``identity`` the diagonal blocks get + I: RKN's locally linear banded
-    transition that starts as "the state persists", used for the state-to-state maps A and X.
-    C and Y (task -> state, abstract action -> task) are full and have no identity.
+    Initialised as the authors' (W11 = W22 = 0, W12 = 0.2 I, W21 = -0.2 I); blocks are band ⊙ W, and
+    ``identity`` adds I to the diagonal blocks (RKN's banded transition, for A and X).
     """
 
     def __init__(self, m: int, bandwidth: int = -1, identity: bool = False) -> None:
