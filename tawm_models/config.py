@@ -1,7 +1,6 @@
 """Typed configuration of the TD-MPC2-style world model and its learner (parsed by tyro).
 
-Defaults are TD-MPC2's (Hansen et al., 2024) except where a field says otherwise; the evidence
-behind those is in docs/decisions.md. A config is stored in every checkpoint as a plain dict.
+Defaults are TD-MPC2's (Hansen et al., 2024) unless a field says otherwise (docs/decisions.md).
 """
 
 from __future__ import annotations
@@ -26,11 +25,11 @@ class ModelConfig:
     """Architecture of the world model (encoder, dynamics, reward, Q ensemble, policy prior)."""
 
     preset: Literal[1, 5, 19] = 1
-    """TD-MPC2 size preset in millions of parameters: sets the widths below unless overridden."""
+    """TD-MPC2 size preset (millions of parameters): the widths below unless set."""
     enc_dim: int | None = None
     """Encoder hidden width (None: the preset's)."""
     mlp_dim: int | None = None
-    """Hidden width of dynamics, reward, Q and policy MLPs (None: the preset's)."""
+    """Hidden width of the dynamics, reward, Q and policy MLPs (None: the preset's)."""
     latent_dim: int | None = None
     """Latent size, a multiple of simnorm_dim (None: the preset's)."""
     num_enc_layers: int | None = None
@@ -38,7 +37,7 @@ class ModelConfig:
     num_q: int | None = None
     """Q heads in the ensemble, at least 2 (None: the preset's)."""
     simnorm_dim: int = 8
-    """SimNorm group size: the latent is a concatenation of simplices of this size."""
+    """SimNorm group size: the latent is simplices of this size."""
     num_bins: int = 101
     """Two-hot bins of the reward and Q heads (symlog space)."""
     vmin: float = -10.0
@@ -52,19 +51,19 @@ class ModelConfig:
     log_std_max: float = 2.0
     """Upper bound of the policy's log standard deviation."""
     integrator: Literal["euler", "rk4", "rk4-paper"] = "euler"
-    """Integrator of the time-aware dynamics: euler (Eq. 2, the authors' default), rk4 or rk4-paper (Eq. 4)."""
+    """Time-aware integrator: euler (Eq. 2, the authors'), rk4 or rk4-paper (Eq. 4)."""
     tau: Literal["linear", "log10", "ln"] = "linear"
-    """τ(Δt): linear = Δt / 50 ms (beyond the paper, docs/design.md §6), log10 the authors', ln the text's."""
+    """τ(Δt): linear = Δt / 50 ms (docs/design.md §6), log10 the authors', ln the text's."""
     dt_input: Literal["log", "raw"] = "log"
     """Δt input of d, reward, Q and policy: normalised log Δt or raw seconds (the authors')."""
     latent_norm: Literal["exp", "renorm", "authors"] = "exp"
-    """Latent step: exp = SimNorm(log z + τ·d) (beyond the paper; docs/decisions.md), authors = z + τ·d, renorm = (z + τ·d)/(1 + τ)."""
+    """Latent step: exp = SimNorm(log z + τ·d) (docs/decisions.md), authors z + τ·d, renorm."""
 
     reward_input: Literal["next-latent", "latent-action"] = "next-latent"
-    """Reward head input: next-latent R(z') (beyond the paper, Dreamer's; docs/decisions.md) or latent-action R(z, a)."""
+    """Reward head input: next-latent R(z') (Dreamer's; docs/decisions.md) or latent-action R(z, a)."""
 
     dt_unit: Literal["period", "paper"] = "period"
-    """Δt that τ and the Δt input use: period = the control period (docs/design.md §1), paper = period / 10 as the authors'."""
+    """Δt of τ and the Δt input: the control period (docs/design.md §1), or paper = period / 10."""
 
     def resolved(self) -> ModelConfig:
         """This config with every None width filled from the preset."""
@@ -83,27 +82,27 @@ class LearnerConfig:
     consistency_coef: float = 1000.0
     """Weight of the latent consistency loss (TD-MPC2: 20; 1000 offline, docs/decisions.md)."""
     consistency_dt_power: float = 1.0
-    """Consistency error weighted by (1/Δt)^p, batch mean 1: 1 = per unit time, 0 = TD-MPC2 (docs/decisions.md)."""
+    """Consistency error weight (1/Δt)^p, batch mean 1; 0: TD-MPC2 (docs/decisions.md)."""
     reward_coef: float = 0.1
     """Weight of the reward cross-entropy."""
     frame_coef: float = 1.0
-    """Weight of the auxiliary linear frame decoder's loss, beyond TD-MPC2 (0: off; docs/decisions.md)."""
+    """Weight of a linear frame decoder's loss, beyond TD-MPC2 (0: off; docs/decisions.md)."""
     value_coef: float = 0.1
     """Weight of the TD value cross-entropy."""
     discount: float = 0.95
-    """Discount of the TD target per Δt_ref (discount-per second) or per step (TD-MPC2's Meta-World value)."""
+    """TD discount per Δt_ref (discount-per second) or per step."""
     discount_per: Literal["second", "step"] = "second"
-    """second: discount^(Δt/Δt_ref), one horizon in seconds at every Δt (beyond the paper, docs/decisions.md); step: TD-MPC2's."""
+    """second: discount^(Δt/Δt_ref), a horizon in seconds (docs/decisions.md); step: TD-MPC2's."""
     reward: Literal["end", "integrated"] = "end"
-    """Training reward: end = the reward at the window's end (docs/design.md §3, the authors'), integrated = ∫ r dt / Δt_ref."""
+    """Training reward: end = the window's end reward (docs/design.md §3), integrated = ∫ r dt / Δt_ref."""
     dt_ref: Seconds = 0.025
-    """Δt_ref of discount-per second and reward integrated, in seconds (25 ms: the fixed baseline's step)."""
+    """Δt_ref of discount-per second and reward integrated (s; the fixed baseline's step)."""
     entropy_coef: float = 1e-4
     """Entropy bonus of the policy prior's loss."""
     entropy: Literal["scaled", "authors", "plain"] = "scaled"
     """Entropy term (tawm_models.entropy): scaled = TD-MPC2's, authors = the TAWM code's, plain = −log π."""
     polyak: float = 0.01
-    """Polyak rate of the target Q network (TD-MPC2's tau) and of the Q-scale's running estimate."""
+    """Polyak rate of the target Q (TD-MPC2's tau) and of the Q scale's running estimate."""
     lr: float = 3e-4
     """Adam learning rate."""
     enc_lr_scale: float = 0.3
@@ -111,13 +110,13 @@ class LearnerConfig:
     grad_clip_norm: float = 20.0
     """Gradient-norm clip of the world-model and policy updates."""
     bc_coef: float = 100.0
-    """Weight of a TD3+BC behaviour-cloning term on the prior (0: TD-MPC2's online loss; 100, docs/decisions.md)."""
+    """Weight of a TD3+BC behaviour-cloning term on the prior (0: off; docs/decisions.md)."""
     pi_ema: float = 0.0
-    """Polyak rate of an EMA of the prior's weights, used by every evaluation (0: off; docs/decisions.md)."""
+    """Polyak rate of an EMA of the prior's weights, which evaluations use (0: off)."""
     value_target: Literal["policy", "dataset"] = "policy"
-    """TD target's next action: policy (TD-MPC2, a prior sample) or dataset (in-sample a_{t+1}; needs horizon >= 2)."""
+    """TD target's next action: policy (a prior sample) or dataset (a_{t+1}; needs horizon >= 2)."""
     expectile: float = 0.5
-    """Expectile τ of the value loss (IQL): 0.5 plain, > 0.5 with value_target dataset an upper expectile."""
+    """Expectile τ of the value loss (IQL); 0.5: the plain loss."""
 
 
 def from_dict(cls, data: dict):
@@ -128,10 +127,10 @@ def from_dict(cls, data: dict):
 
 @dataclass(frozen=True)
 class DtConfig:
-    """Which control periods Δt the training sequences have (docs/design.md §1): a mixture, or ``fixed``."""
+    """Which control periods Δt the training sequences have (docs/design.md §1)."""
 
     sampler: Literal["loguniform", "uniform", "choice", "curriculum"] = "loguniform"
-    """Time-aware Δt distribution: loguniform or uniform on [low, high] (paper §4.2), choice, or the authors' curriculum."""
+    """Time-aware Δt distribution: loguniform or uniform on [low, high], choice, or curriculum."""
     low: Seconds = 0.001
     """Lower end of the Δt range."""
     high: Seconds = 0.05
@@ -153,45 +152,45 @@ class TrainConfig:
     """Train a world model offline from a tawm store (``python -m tawm_models.train``)."""
 
     config: Literal["default", "tdmpc2", "authors", "paper"] = "default"
-    """A named configuration of several options (tawm_models.presets): tdmpc2, authors or paper; contradicting options are refused."""
+    """A named set of options (tawm_models.presets); contradicting options are refused."""
     model: str = "tawm"
     """Learner kind: tawm (time-aware), fixed (fixed-Δt) or mts3; see registry.LEARNERS."""
     task: str = "lever-pull-v3"
-    """Meta-World task whose store data/<task>.zarr is used when --store is not given."""
+    """Meta-World task; its store is data/<task>.zarr unless --store is given."""
     store: Path | None = None
     """The tawm store to train on (default: data/<task>.zarr)."""
     out: Path | None = None
-    """Run folder for metrics.csv, config.json and checkpoints/ (default: runs/<model>-<task>-seed<seed>)."""
+    """Run folder (default: runs/<model>-<task>-seed<seed>)."""
     updates: int = 2000
     """Total updates of the run (with --resume: the total to reach)."""
     batch_size: int = 256
     """Sequences per update."""
     seed: int = 0
-    """Seed of initialisation, sampling and dropout (same seed and threads: same bytes on CPU)."""
+    """Seed of initialisation, sampling and dropout."""
     split_seed: int = 0
     """Seed of the train/val/test episode split."""
     split_fractions: tuple[float, float, float] = (0.75, 0.05, 0.2)
-    """Train/validation/test fractions of each behaviour kind's episodes (74/6/20 of 100 episodes)."""
+    """Train/validation/test fractions of each behaviour kind's episodes."""
     min_val_episodes: int = 5
-    """Refuse a split with fewer validation episodes: checkpoint selection on 1-2 is noise."""
+    """Refuse a split with fewer validation episodes."""
     every_kind: bool = True
     """Refuse a split that leaves a behaviour kind out of train, validation or test."""
     train_episodes: int | None = None
-    """Train on only this many training episodes, each kind's share from one seeded order (None: all)."""
+    """Train on only this many training episodes, stratified (None: all)."""
     select_by: str = "auto"
-    """Validation metric (lower is better) that picks checkpoints/best.pt; auto: the learner's selection_metric."""
+    """Validation metric (lower is better) picking checkpoints/best.pt; auto: the learner's."""
     log_every: int = 25
-    """Write the mean training losses of the last N updates to metrics.csv every N updates."""
+    """Log the mean training losses to metrics.csv every N updates."""
     checkpoint_every: int = 500
-    """Save a checkpoint and compute validation losses every N updates (and at the end)."""
+    """Checkpoint and validate every N updates (and at the end)."""
     val_batches: int = 4
-    """Held-out batches scored at each checkpoint, drawn once so every checkpoint sees the same."""
+    """Validation batches per checkpoint, drawn once."""
     device: str = "auto"
     """auto (CUDA when present, else CPU), cpu, cuda or cuda:N."""
     threads: int = 0
-    """CPU threads for torch (0: torch's default; 1 can be faster on a busy machine)."""
+    """CPU threads for torch (0: torch's default)."""
     resume: bool = False
-    """Continue the run in --out from its last checkpoint (same arguments; --updates may grow)."""
+    """Continue the run in --out from its last checkpoint (--updates may grow)."""
     overwrite: bool = False
     """Replace an existing run folder."""
     progress: bool = True
@@ -228,11 +227,11 @@ def config_dict(cfg) -> dict:
 
 
 ARCH_LEGACY = {"reward_input": "latent-action", "tau": "log10", "latent_norm": "renorm"}
-"""ModelConfig fields added after checkpoints were written, with the value those checkpoints' models have."""
+"""ModelConfig fields added later, with the value older checkpoints' models have."""
 
 
 def arch_from_dict(data: dict) -> ModelConfig:
-    """The ModelConfig of a stored dict, reading a missing field as the model that had none."""
+    """The ModelConfig of a stored dict, missing fields read as ARCH_LEGACY."""
     return from_dict(ModelConfig, {**ARCH_LEGACY, **data})
 
 

@@ -22,27 +22,27 @@ class MPPIConfig:
     iterations: int = 6
     """Rounds of sample → score → refit per plan."""
     num_samples: int = 512
-    """Action sequences scored per round per environment (policy trajectories included)."""
+    """Action sequences scored per round per environment."""
     num_elites: int = 64
     """Best sequences the Gaussian is refit to."""
     num_pi_trajs: int = 24
-    """Sequences drawn from the policy prior (fixed across the rounds of one plan)."""
+    """Sequences drawn from the policy prior."""
     horizon: int = 3
     """Planning steps, each ``plan_dt`` long."""
     min_std: float = 0.05
     """Lower clamp of the sampling std."""
     max_std: float = 2.0
-    """Upper clamp of the sampling std, and its value at the start of every plan."""
+    """Upper clamp of the sampling std, and its start value."""
     temperature: float = 0.5
-    """Inverse temperature of the elite weights exp(temperature · (value − max value))."""
+    """Inverse temperature of the elite weights."""
     warm_start: bool = True
     """Start each plan's mean from the previous plan, shifted by the time elapsed."""
     prior_mean_traj: bool = False
     """Offline: the first policy trajectory follows the prior's mean (beyond TD-MPC2)."""
     prior_coef: float = 0.0
-    """Offline: each step's return minus prior_coef × squared distance to the prior's mean (0: TD-MPC2)."""
+    """Offline: return minus prior_coef × squared distance to the prior's mean (0: off)."""
     value_penalty: float = 0.0
-    """Offline: terminal value mean − value_penalty × std over the Q heads (FOWM; 0: TD-MPC2)."""
+    """Offline: terminal value mean − value_penalty × std over Q heads (FOWM; 0: off)."""
 
     def check(self) -> None:
         if min(self.iterations, self.num_samples, self.num_elites, self.horizon) < 1 or self.num_pi_trajs < 0:
@@ -65,9 +65,9 @@ class PlanningModel(Protocol):
 
     action_dim: int
     discount: float
-    """Per-step discount of the return (the one the value function was trained with)."""
+    """Per-step discount of the return (the value function's)."""
     time_aware: bool
-    """Whether ``dt`` may differ from the control period (plan at one rate, act at another)."""
+    """Whether ``dt`` may differ from the control period."""
 
     def encode(self, obs: torch.Tensor) -> torch.Tensor: ...
 
@@ -133,7 +133,7 @@ class MPPI:
 
     @torch.inference_mode()
     def plan(self, obs: torch.Tensor, control_dt: float) -> torch.Tensor:
-        """Actions (E, A) for observations (E, obs_dim) of environments acting every ``control_dt`` s."""
+        """Actions (E, A) for observations (E, obs_dim), acting every ``control_dt`` s."""
         start = time.perf_counter()
         cfg, model = self.cfg, self.model
         dt = self.plan_dt(control_dt)

@@ -20,18 +20,18 @@ LEARNERS: dict[str, str] = {
 
 class Learner(Protocol):
     horizon: int
-    """Steps H of the sequences ``update`` and ``evaluate`` take (obs has H+1)."""
+    """Steps H of the training sequences (obs has H+1)."""
     time_aware: bool
     """Whether batches may mix Δt (True) or must all be at ``--dt.fixed``."""
 
     def update(self, batch) -> dict[str, float]:
-        """Train on one Batch; the loss components as floats (logged to metrics.csv)."""
+        """Train on one Batch; the loss components as floats."""
 
     def evaluate(self, batch) -> dict[str, float]:
         """The same losses on a Batch without training (validation)."""
 
     def state_dict(self) -> dict:
-        """Everything needed to continue training bit-identically (weights, optimisers, ...)."""
+        """Everything needed to continue training bit-identically."""
 
     def load_state_dict(self, state: dict) -> None: ...
 

@@ -11,7 +11,7 @@ from collections.abc import Callable
 
 import torch
 
-# τ(Δt): the integration "step" the latent moves by (paper §4.1.2, "State Transition").
+# τ(Δt): the step the latent moves by (paper §4.1.2).
 
 
 def tau_ln(dt: torch.Tensor) -> torch.Tensor:
@@ -29,21 +29,18 @@ TAU_LINEAR_REF = 0.05
 
 
 def tau_linear(dt: torch.Tensor) -> torch.Tensor:
-    """τ(Δt) = Δt / 50 ms: Eq. 2 as the Euler step of z' = z + d·Δt (beyond the paper).
-
-A step moves the latent in proportion to the time it covers, so z' → z as Δt → 0.
-"""
+    """τ(Δt) = Δt / 50 ms: z' → z as Δt → 0, as an ODE step would (beyond the paper)."""
     return dt / TAU_LINEAR_REF
 
 
 TAU: dict[str, Callable[[torch.Tensor], torch.Tensor]] = {"log10": tau_log10, "ln": tau_ln, "linear": tau_linear}
 
-# The Δt feature appended to the inputs of d, reward, Q and policy (never the encoder).
+# The Δt feature of d, reward, Q and policy (never the encoder).
 
 _LOG_CENTER = 0.5 * (math.log(1e-3) + math.log(5e-2))
 _LOG_HALF_RANGE = 0.5 * (math.log(5e-2) - math.log(1e-3))
 DT_FLOOR = 1e-6
-"""Δt below 1 µs (including 0) is encoded as 1 µs by the ``log`` input (log 0 is −∞)."""
+"""The ``log`` input encodes Δt below 1 µs (including 0) as 1 µs."""
 
 
 def dt_input_raw(dt: torch.Tensor) -> torch.Tensor:
@@ -65,7 +62,7 @@ Step = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
 
 
 def euler(d, d_pair, z, dt, tau, tau_half, step: Step) -> torch.Tensor:
-    """Eq. 2 with τ: z' = z + d(z, a, Δt)·τ(Δt) (§4.1.2). One network call."""
+    """Eq. 2 with τ: z' = z + d(z, a, Δt)·τ(Δt). One network call."""
     return step(z, d(z, dt), tau)
 
 

@@ -39,7 +39,7 @@ from tawm_models.registry import learner_class
 CSV_FIELDS = ("update", "split", "wall_s", "metric", "value")
 
 
-# -- checks and construction (nothing is written here) --------------------------------------
+# -- checks and construction (nothing is written here)
 def validate(cfg: TrainConfig) -> None:
     """Every check that needs no data: raises a one-line UserError."""
     for name in ("updates", "batch_size", "log_every", "checkpoint_every"):
@@ -165,7 +165,7 @@ class Run:
         return info
 
 
-# -- the run folder ---------------------------------------------------------------------------
+# -- the run folder
 def _identity(cfg_dict: dict) -> dict:
     # runs of other models ignore the mts3 options (and were stored before they existed)
     skip = RUNTIME_KEYS + (() if cfg_dict.get("model") == "mts3" else ("mts3",))
@@ -218,7 +218,7 @@ class MetricsLog:
                      for k, v in metrics.items()], "a")
 
 
-# -- training -------------------------------------------------------------------------------
+# -- training
 def _rng_state(run: Run) -> dict:
     return {"torch": torch.get_rng_state(), "samplers": [s.rng.bit_generator.state for s in run.samplers]}
 

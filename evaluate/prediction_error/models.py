@@ -60,7 +60,7 @@ class LatentModelPredictor:
         self.train_dt = model.train_dt
         self.mode, self.readout = "", None
 
-    # -- modes of a fixed-Δt model ---------------------------------------------------------------
+    # -- modes of a fixed-Δt model
     def modes(self, k: int) -> list[tuple[str, str]]:
         if self.train_dt is None:
             return [("", "")]
@@ -79,7 +79,7 @@ class LatentModelPredictor:
             return 1
         return adjusted_steps(k * self._h, self.train_dt, self.adjust)
 
-    # -- readout -----------------------------------------------------------------------------------
+    # -- readout
     @torch.no_grad()
     def encode(self, obs: np.ndarray) -> torch.Tensor:
         out = [self.model.encode(torch.as_tensor(obs[i : i + 8192], dtype=torch.float32, device=self.device))
@@ -104,7 +104,7 @@ class LatentModelPredictor:
         with torch.no_grad():
             return self.readout(z).double().cpu().numpy()
 
-    # -- rollout -----------------------------------------------------------------------------------
+    # -- rollout
     @torch.no_grad()
     def rollout(self, ds: Dataset, start: np.ndarray, k: int, horizon: int) -> Rollout:
         m, dev = self.model, self.device

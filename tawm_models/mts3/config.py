@@ -1,4 +1,4 @@
-"""Hyper-parameters of MTS3 (defaults: the authors' configs, ALRhub/MTS3 ``default_mts3.yaml``)."""
+"""Hyper-parameters of MTS3 (defaults: the authors' ``default_mts3.yaml``)."""
 
 from __future__ import annotations
 
@@ -7,10 +7,10 @@ from dataclasses import dataclass
 
 @dataclass
 class Mts3Config:
-    """MTS3 model and training options (one fixed Δt; the window H is counted in steps of it)."""
+    """MTS3 model and training options at one fixed Δt."""
 
     window: int = 15
-    """H: fast steps per slow (task) step (authors: 15; TAWM App. D: 3, 11, 33, 50 at 2.5 ms)."""
+    """H: fast steps per slow (task) step (authors: 15)."""
 
     sequence_windows: int = 24
     """Windows per training sequence (authors: 24); evaluation uses the first 2 as context."""
@@ -31,22 +31,22 @@ class Mts3Config:
     """Hidden widths of the worker's control network b(a) (authors: [120])."""
 
     bandwidth: int = -1
-    """Band half-width of A's and X's blocks (RKN); negative: full, as the authors' code learns."""
+    """Band half-width of A's and X's blocks (RKN); negative: full blocks."""
 
     transition_identity: bool = False
-    """Add I to A's and X's diagonal blocks (RKN; off as the authors' MTS3, docs/mts3.md)."""
+    """Add I to A's and X's diagonal blocks (RKN; docs/mts3.md)."""
 
     encoder_out_norm: bool = False
-    """LayerNorm on the encoders' latent means (their 'post'; off as every MTS3 config of theirs)."""
+    """LayerNorm on the encoders' latent means (the authors' 'post')."""
 
     initial_state_covar: float = 10.0
-    """Initial variance of both latent states' halves (authors: 10)."""
+    """Initial variance of the latent states (authors: 10)."""
 
     initial_side_covar: float = 1.0
     """Initial cross covariance σs (authors: 1; must be < initial_state_covar)."""
 
     process_noise: float = 0.1
-    """Initial process noise variance of Q and S, learned per dimension (authors: 0.1)."""
+    """Initial process noise variance, learned per dimension (authors: 0.1)."""
 
     lr: float = 3e-3
     """Adam learning rate (authors: 3e-3)."""
@@ -58,7 +58,7 @@ class Mts3Config:
     """Fraction of single observations hidden in training (authors' hard-coded 0.15)."""
 
     window_mask_max: float = 0.75
-    """Top of the window-mask curriculum: windows hidden at a rate ~ U(0, r) (authors: 0.75)."""
+    """Top of the window-mask rate curriculum, U(0, r) per update (authors: 0.75)."""
 
     window_mask_start: float = 0.05
     """r at the first update (the authors' task_imp: 0.05)."""
@@ -67,13 +67,13 @@ class Mts3Config:
     """r grows by this every window-mask-every updates (authors: 0.1)."""
 
     window_mask_every: int = 15
-    """Updates between raises of r (0: no curriculum); 15 × 7 is the authors' ~5 % of a run."""
+    """Updates between raises of r (0: no curriculum)."""
 
     detach_between_windows: bool = True
     """Stop gradients through the worker state at window boundaries (the authors')."""
 
     min_obs_std: float = 1e-6
-    """Observation dimensions with a training std below this are left unscaled."""
+    """Dimensions with a training std below this stay unscaled."""
 
     seed: int = 0
     """Seed of the parameter initialisation and of the training masks."""

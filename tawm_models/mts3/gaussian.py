@@ -20,7 +20,7 @@ class Belief(NamedTuple):
     cs: torch.Tensor
 
     def packed_cov(self) -> torch.Tensor:
-        """(σu, σl, σs) side by side (..., 3m), the decoder's variance input (authors' order)."""
+        """(σu, σl, σs) side by side (..., 3m), the decoder's variance input."""
         return torch.cat([self.cu, self.cl, self.cs], dim=-1)
 
     def detach(self) -> Belief:
@@ -35,7 +35,7 @@ def stack(beliefs: list[Belief], dim: int = 0) -> Belief:
 
 
 def select(keep_first: torch.Tensor, first: Belief, second: Belief) -> Belief:
-    """Per sample (``keep_first`` (B,) bool): ``first`` where true, ``second`` where false, exactly."""
+    """``first`` where ``keep_first`` (B,) is true, else ``second``."""
     k = keep_first[:, None]
     return Belief(*(torch.where(k, a, b) for a, b in zip(first, second, strict=True)))
 
@@ -70,9 +70,8 @@ def kalman_update(prior: Belief, w: torch.Tensor, var: torch.Tensor, valid: torc
 def batch_update(prior: Belief, w: torch.Tensor, var: torch.Tensor, valid: torch.Tensor) -> Belief:
     """Condition on a set of latent observations at once (MTS3's batched task update).
 
-    w, var: (N, B, m); valid: (N, B). Computed as one Kalman update with the set's precision-weighted
-    mean and summed precision, equal to the paper's precision form without inverting the prior.
-    """
+w, var: (N, B, m); valid: (N, B). One Kalman update with the set's precision-weighted mean.
+"""
     precision = torch.where(valid[..., None], 1.0 / var, torch.zeros_like(var))
     total = precision.sum(dim=0)
     any_valid = valid.any(dim=0)
@@ -82,7 +81,7 @@ def batch_update(prior: Belief, w: torch.Tensor, var: torch.Tensor, valid: torch
 
 
 def bayesian_aggregation(x: torch.Tensor, var: torch.Tensor, prior_var: float = 1.0) -> tuple[torch.Tensor, torch.Tensor]:
-    """Posterior of a ~ N(0, prior_var) given x_t ~ N(a, var_t) (Volpp et al. 2021): x, var (N, B, n) -> (B, n)."""
+    """Posterior of a ~ N(0, prior_var) given x_t ~ N(a, var_t) (Volpp et al. 2021), (B, n)."""
     precision = 1.0 / var
     post_var = 1.0 / (1.0 / prior_var + precision.sum(dim=0))
     return post_var * (precision * x).sum(dim=0), post_var

@@ -1,8 +1,7 @@
 """The MTS3 network: a task (slow) SSM over windows of H steps above a worker (fast) SSM.
 
-See the package docstring (``tawm_models.mts3``) for the equations each method implements.
-All tensors are time-major: (T, B, ...). Observations given to :meth:`Mts3Model.forward` are
-already normalised; step t conditions on o_t, applies a_t and predicts o_{t+1}.
+Equations in docs/mts3.md. Tensors are time-major (T, B, ...), observations already normalised;
+step t conditions on o_t, applies a_t and predicts o_{t+1}.
 """
 
 from __future__ import annotations
@@ -64,7 +63,7 @@ class Mts3Model(nn.Module):
         self.register_buffer("obs_mean", torch.zeros(obs_dim))
         self.register_buffer("obs_std", torch.ones(obs_dim))
 
-    # -- normalisation ------------------------------------------------------------------------
+    # -- normalisation
     def set_normalisation(self, mean: torch.Tensor, std: torch.Tensor) -> None:
         std = torch.as_tensor(std, dtype=torch.float32)
         std = torch.where(std < self.cfg.min_obs_std, torch.ones_like(std), std)
@@ -77,7 +76,7 @@ class Mts3Model(nn.Module):
     def denormalise(self, mean: torch.Tensor, var: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         return mean * self.obs_std + self.obs_mean, var * self.obs_std**2
 
-    # -- the two time scales --------------------------------------------------------------------
+    # -- the two time scales
     def _time_embedding(self, steps: int, like: torch.Tensor) -> torch.Tensor:
         t = torch.arange(steps, device=like.device, dtype=like.dtype)
         return ((t % self.cfg.window) / self.cfg.window)[:, None, None].expand(steps, like.shape[1], 1)
@@ -87,8 +86,7 @@ class Mts3Model(nn.Module):
         return g.initial(batch, c.latent_obs_dim, c.initial_state_covar, c.initial_side_covar, like)
 
     def task_beliefs(self, obs: torch.Tensor, action: torch.Tensor, valid: torch.Tensor) -> tuple[Belief, Belief]:
-        """Task SSM: batch-update l_k on window k's abstract observation, then predict l_{k+1}
-        from l_k⁺ and the abstract action of window k+1. Returns (priors, posteriors), (K, B, ·)."""
+        """Task SSM: update l_k on window k, predict l_{k+1}; returns (priors, posteriors), (K, B, ·)."""
         tau = self._time_embedding(obs.shape[0], obs)
         beta_w, beta_var = self.abs_obs_encoder(torch.cat([obs, tau], dim=-1))
         alpha_x, alpha_var = self.abs_act_encoder(torch.cat([action, tau], dim=-1))
@@ -108,8 +106,7 @@ class Mts3Model(nn.Module):
 
     def worker_beliefs(self, obs: torch.Tensor, action: torch.Tensor, valid: torch.Tensor,
                        task_post: Belief) -> tuple[Belief, Belief]:
-        """Worker SSM: Kalman-update z_t on o_t, predict z_{t+1} = A z_t⁺ + b(a_t) + C l_k⁺.
-        Returns (posteriors z_t⁺, priors z_{t+1}⁻), each (T, B, ·)."""
+        """Worker SSM: update z_t on o_t, predict z_{t+1} = A z_t⁺ + b(a_t) + C l_k⁺; (posteriors, priors)."""
         w, w_var = self.obs_encoder(obs)
         control = self.control(action)  # b(a_t) for every step at once
         a_ops, c_ops, noise = self.A.operators(), self.C.operators(), self.Q()
@@ -129,8 +126,7 @@ class Mts3Model(nn.Module):
         return g.stack(posts), g.stack(priors)
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor, valid: torch.Tensor) -> Mts3Output:
-        """obs (T, B, D) normalised o_0..o_{T-1}; action (T, B, A) a_0..a_{T-1}; valid (T, B) bool.
-        Returns the predictive N(o_{t+1}) for t = 0..T-1 (normalised) and all beliefs."""
+        """obs (T, B, D) normalised, action (T, B, A), valid (T, B) bool -> N(o_{t+1}) and every belief."""
         if not (obs.shape[:2] == action.shape[:2] == valid.shape):
             raise ValueError(f"obs {tuple(obs.shape)}, action {tuple(action.shape)} and valid "
                              f"{tuple(valid.shape)} must share (T, B)")
