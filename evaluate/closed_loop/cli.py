@@ -1,15 +1,8 @@
 """``python -m evaluate.closed_loop``: closed-loop success vs Δt (the paper's Figures 3-5, 8).
 
-For every task, Δt of the grid and evaluation seed it runs ``--episodes`` episodes with each
-controller: MPPI with each model (a fixed-Δt model in its direct and adjusted modes; a time-aware
-model also at each ``--plan-dt``), each model's policy prior alone, the scripted expert (ceiling)
-and random actions (floor). Protocols: ``ours`` (docs/design.md: physics step h, control period
-Δt = k·h, episodes of ``--episode-length`` simulated seconds) and ``tawm-paper`` (the authors'
-stepping of Meta-World, 100 agent steps; ``--dt-grid`` is then the paper's Δt and the model is
-given the control period 10·Δt). Outputs in ``--out``: ``closed_loop.{csv,parquet}`` (tidy:
-controller, task, protocol, dt_ms, paper_dt_ms, metric, value, 95 % CI, n), ``episodes.{csv,
-parquet}``, ``success_vs_dt.png``, ``summary.md``, ``provenance.json``, and ``cells/`` (one file
-per finished cell: a rerun skips them).
+For every task, Δt and evaluation seed it runs ``--episodes`` episodes with each controller (MPPI
+with each model and mode, each policy prior, the scripted expert and random actions) and writes
+tidy tables, a figure, ``summary.md`` and ``cells/`` (finished cells, skipped by a rerun) to ``--out``.
 """
 
 from __future__ import annotations
@@ -35,24 +28,21 @@ class ClosedLoopConfig:
     """Closed-loop success of world-model planners (and references) across control periods Δt."""
 
     models: list[str] = field(default_factory=list)
-    """Checkpoints or run folders of python -m tawm_models.train, as PATH or LABEL=PATH; checkpoints
-    sharing a label (and task) are pooled as training seeds. None: only expert and random run."""
+    """Checkpoints or run folders (PATH or LABEL=PATH); a shared label pools seeds. None: references only."""
     tasks: list[str] = field(default_factory=list)
-    """Meta-World tasks (default: the models' tasks, or lever-pull-v3). A model runs on its own task."""
+    """Meta-World tasks (default: the models' tasks, or lever-pull-v3)."""
     dt_grid: list[str] = field(default_factory=lambda: ["paper"])
-    """Δt values with units, or 'paper' (1 2.5 5 10 20 30 50 ms). With --protocol tawm-paper these
-    are the paper's Δt (MuJoCo timestep; agent step 10·Δt), else control periods (multiples of h)."""
+    """Δt values with units, or 'paper'; with --protocol tawm-paper the paper's Δt (agent step 10·Δt)."""
     protocol: Literal["ours", "tawm-paper"] = "ours"
     """ours: docs/design.md's stepping; tawm-paper: the authors' env.step wrapper, success at step 100."""
     episodes: int = 5
-    """Episodes per cell (run side by side, batched in one controller call per agent step)."""
+    """Episodes per cell, batched in one controller call per agent step."""
     seeds: list[int] = field(default_factory=lambda: [0])
-    """Evaluation seeds: each gives its own episode layouts and controller randomness."""
+    """Evaluation seeds (episode layouts and controller randomness)."""
     episode_length: Seconds = 2.5
-    """Simulated duration of an episode (ours; default: the paper's 100 agent steps of 25 ms)."""
+    """Simulated duration of an episode (ours; default: 100 agent steps of 25 ms)."""
     decisions: int = 0
-    """Agent steps per episode (ours; 0: --episode-length alone); an episode lasts
-    max(decisions x Δt, --episode-length)."""
+    """Agent steps per episode (ours; 0: --episode-length alone); the longer of the two holds."""
     physics_dt: Seconds | None = None
     """Physics step h (ours; default: the models' recording h, else 0.5ms)."""
     paper_steps: int = 100
@@ -60,28 +50,21 @@ class ClosedLoopConfig:
     controllers: list[Literal["mppi", "policy", "expert", "random"]] = field(default_factory=lambda: list(KINDS))
     """Which controllers run."""
     fixed_modes: list[Literal["direct", "adjusted"]] = field(default_factory=lambda: ["direct", "adjusted"])
-    """Planning modes of fixed-Δt models: one application per step, or round(Δt/Δt_train) of them."""
+    """Planning modes of fixed-Δt models: one application per step, or round(Δt/Δt_train)."""
     adjust: Literal["round", "ceil"] = "round"
-    """The adjusted mode's count: round(Δt/Δt_train) (default: the nearest reachable horizon) or
-    ceil(Δt/Δt_train) (the authors' planner)."""
+    """The adjusted mode's count: round (docs/decisions.md) or ceil (the authors' planner)."""
     mts3: list[str] = field(default_factory=list)
-    """MTS3 checkpoints or run folders (PATH or LABEL=PATH) that MPPI plans with, beside
-    --mts3-value's reward, value and policy (the paper's Appendix D; evaluate.closed_loop.mts3)."""
+    """MTS3 checkpoints (PATH or LABEL=PATH) that MPPI plans with (App. D; evaluate.closed_loop.mts3)."""
     mts3_protocol: Literal["adapter", "authors"] = "adapter"
-    """adapter: MTS3 filters the history on its Δt_train grid, round(Δt/Δt_train) prior steps per
-    planning step; authors: the TAWM authors' eval_mts3_multidt.py (2·H zero-action warm-up steps
-    at the default Δt, predictions fed back as observations, ⌈Δt/Δt_train⌉ applications, one
-    observation per env step, no policy trajectories; needs --protocol tawm-paper)."""
+    """adapter: MTS3 on its Δt_train grid (docs/mts3.md); authors: their eval_mts3_multidt.py (tawm-paper)."""
     mts3_value: str | None = None
-    """The TD-MPC2 checkpoint (a fixed-Δt run, as the paper) whose reward, value and policy the
-    --mts3 planners use; required with --mts3."""
+    """The fixed-Δt TD-MPC2 checkpoint whose reward, value and policy the --mts3 planners use."""
     plan_dt: SecondsList = field(default_factory=list)
-    """Extra planning steps for time-aware models' MPPI (plan at one rate, act at another)."""
+    """Extra planning steps for time-aware models' MPPI."""
     mppi: MPPIConfig = field(default_factory=MPPIConfig)
-    """MPPI settings (TD-MPC2's defaults). The budget is --mppi.iterations × --mppi.num-samples
-    (--mppi.num-elites refit per round); time per cell measured in README.md ("Closed loop")."""
+    """MPPI settings (TD-MPC2's defaults)."""
     last_k: int = 10
-    """Agent steps at an episode's end over which ``success_last_k`` (fraction of them in success) is read."""
+    """Agent steps at an episode's end over which ``success_last_k`` is read."""
     out: Path = Path("results/closed_loop")
     """Output folder; finished cells in it are kept and not rerun."""
     overwrite: bool = False
@@ -89,18 +72,17 @@ class ClosedLoopConfig:
     workers: int = 1
     """Local worker processes (1: in this process)."""
     scheduler: str | None = None
-    """Address of a Dask scheduler to run the cells on (the dask extra) instead of local processes."""
+    """Address of a Dask scheduler to run the cells on (the dask extra)."""
     threads: int = 1
-    """Torch CPU threads per cell (0: torch's default). One per worker process suits a shared CPU."""
+    """Torch CPU threads per cell (0: torch's default)."""
     device: str = "auto"
-    """Torch device of the models: auto (CUDA when present, else CPU), cpu, cuda or cuda:N."""
+    """Torch device of the models: auto, cpu, cuda or cuda:N."""
     progress: bool = True
     """Show a tqdm bar over cells."""
 
 
 def run(cfg: ClosedLoopConfig) -> dict:
-    """Plan and validate every cell (nothing is written on bad input), run the unfinished ones,
-    and write the tables, figure and summary; returns their paths."""
+    """Validate every cell, run the unfinished ones, write tables, figure and summary; their paths."""
     plan = plan_cells(cfg)
     if cfg.overwrite and cfg.out.exists():
         shutil.rmtree(cfg.out)
@@ -115,8 +97,7 @@ def run(cfg: ClosedLoopConfig) -> dict:
 
 
 def _execute(cfg: ClosedLoopConfig, todo: list[Cell], cells_dir: Path, done: dict) -> None:
-    """Run cells in the recorder's executor; each result is written as soon as it is collected.
-    At most ``2·workers`` cells are in flight, so an in-process run writes every cell it ends."""
+    """Run cells in the recorder's executor, writing each result as it is collected (<= 2·workers in flight)."""
     from tawm_data.executors import executor
 
     window = 2 * cfg.workers if cfg.workers > 1 or cfg.scheduler else 1  # inline: write each cell as it ends

@@ -1,17 +1,10 @@
 """``python -m evaluate.closed_loop.select``: choose a run's checkpoint by closed-loop success on
 validation seeds.
 
-The trainer keeps the checkpoint with the lowest held-out model loss (``checkpoints/best.pt``).
-On our stores that loss falls steadily while the policy prior's success swings by half between
-checkpoints 500 updates apart, so the loss does not pick the controller. This scores every saved
-checkpoint's controller (the policy prior by default) in the closed loop on ``--seeds`` — episode
-layouts that must not be the ones you report — and links the best as
-``checkpoints/best_closed_loop.pt``. It is online model selection: it uses the simulator, which a
-strictly offline recipe does not; say so beside any figure it selected.
-
-Outputs in ``RUN/selection/``: the closed loop's tables (one controller per checkpoint, labelled
-``uNNNNNNNN``), ``selection.csv`` (update, mean success over the Δt grid, its 95 % CI) and
-``provenance.json``; rerunning keeps finished cells.
+The held-out model loss falls steadily while the prior's success swings between checkpoints, so
+this scores every saved checkpoint's controller and links the best as
+``checkpoints/best_closed_loop.pt``. It uses the simulator: say so beside any figure it selected.
+Outputs go to ``RUN/selection/``; a rerun keeps finished cells.
 """
 
 from __future__ import annotations
@@ -50,7 +43,7 @@ class SelectConfig:
     episode_length: Seconds = 2.5
     """Simulated duration of an episode."""
     decisions: int = 0
-    """Agent steps per episode (0: --episode-length alone); an episode lasts max(decisions x Δt, --episode-length)."""
+    """Agent steps per episode (0: --episode-length alone); the longer of the two holds."""
     controller: Literal["policy", "mppi"] = "policy"
     """What is scored: the policy prior alone (fast) or MPPI with the model."""
     mppi: MPPIConfig = field(default_factory=MPPIConfig)
@@ -64,8 +57,7 @@ class SelectConfig:
 
 
 def score(episodes: pd.DataFrame) -> pd.DataFrame:
-    """Success at any step over all episodes of the grid (every Δt has as many) per checkpoint,
-    with Wilson's 95 % interval; best first, ties to the later update."""
+    """Success at any step over the grid per checkpoint, with Wilson's 95 % CI; best first."""
     rows = []
     for label, g in episodes.groupby("model"):
         k, n = int(g.success_any.sum()), len(g)

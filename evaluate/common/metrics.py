@@ -34,13 +34,7 @@ def group_dims(scale: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def nearer_sign(pred: np.ndarray, true: np.ndarray, scale: np.ndarray) -> np.ndarray:
-    """``true`` with each object quaternion negated where -q lies nearer ``pred`` in the error
-    :func:`squared_errors` reports (scaled, static dimensions weighing nothing).
-
-    Meta-World reports some objects' orientation by scipy's matrix-to-quaternion conversion, whose
-    sign jumps as the object turns (lever-pull's lever: 80 jumps in the default store's 100
-    episodes); an error that counts the sign charges a prediction of the right orientation about
-    2|q| for the jump alone, and a few such samples dominate an RMSE over hundreds."""
+    """``true`` with each object quaternion negated where -q lies nearer ``pred`` (docs/decisions.md)."""
     weight = np.where(scale > 0, 1.0 / np.where(scale > 0, scale, 1.0), 0.0)
     out = np.array(true, dtype=np.float64)
     for lo, hi in QUATERNIONS:
@@ -58,14 +52,14 @@ def squared_errors(pred: np.ndarray, true: np.ndarray, scale: np.ndarray) -> dic
 
 
 MIN_CI_EPISODES = 5
-"""Fewer test episodes than this: no interval (NaN). A bootstrap over 2–4 clusters resamples a
-handful of distinct sets and its percentiles mean nothing; tables say so instead."""
+"""Fewer test episodes than this: no interval (NaN); a bootstrap over 2-4 clusters means nothing."""
 
 
 def rmse_with_ci(se: np.ndarray, episode: np.ndarray, n_boot: int = 500, seed: int = 0) -> tuple[float, float, float, int]:
-    """RMSE of squared errors ``se`` (one per sample) and a 95 % percentile bootstrap CI that
-    resamples whole episodes, refused (NaN) below ``MIN_CI_EPISODES`` episodes.
-    Returns (value, ci_low, ci_high, n_samples)."""
+    """RMSE of ``se`` (one per sample) and a 95 % bootstrap CI over whole episodes (NaN below the minimum).
+
+    Returns (value, ci_low, ci_high, n_samples).
+    """
     ids, inverse = np.unique(episode, return_inverse=True)
     sums = np.bincount(inverse, weights=se, minlength=len(ids))
     counts = np.bincount(inverse, minlength=len(ids)).astype(float)

@@ -1,15 +1,9 @@
 """``python -m evaluate.prediction_error``: multi-Δt open-loop prediction error on test episodes.
 
-For every Δt of the grid and every predictor (model checkpoints and the reference floors), roll
-out open loop from sampled test sequences with the recorded actions and score each horizon step
-in observation space: RMSE per physical group, normalised by each dimension's training-split
-std, with 95 % bootstrap intervals over episodes (refused below 5 episodes); plus reward error,
-latent consistency error, readout floor and dynamics-only error for latent models, and skill
-scores 1 - err/err_ref against ``hold`` and ``constant-velocity`` (in frames, and in each latent
-model's own latent space against its latent hold and constant velocity). Every model's training
-Δt joins the grid. Horizons are scored at each step up to the step horizon and at fixed physical
-horizons (default 50, 100, 250 ms: the nearest whole number of steps, its time in ``horizon_ms``).
-Writes a tidy table (csv, parquet), figures and a markdown summary.
+For every Δt and predictor (checkpoints and the reference floors) it rolls out open loop from
+sampled test sequences with the recorded actions and scores each horizon in observation space:
+normalised RMSE per physical group with episode-bootstrap CIs, latent models' extra errors, and
+skill against ``hold`` and ``constant-velocity``. Writes a tidy table, figures and a summary.
 """
 
 from __future__ import annotations
@@ -50,22 +44,17 @@ class PredictionErrorConfig:
     dt_grid: list[str] = field(default_factory=lambda: ["paper"])
     """Δt values with units (1ms 2.5ms ...) or the word 'paper' (1, 2.5, 5, 10, 20, 30, 50 ms)."""
     horizon: int = 0
-    """Open-loop steps scored at every step; 0: 0.25 s of simulated time or 10 steps, whichever is fewer."""
+    """Open-loop steps scored at every step; 0: 0.25 s or 10 steps, whichever is fewer."""
     physical_horizons: list[str] = field(default_factory=lambda: ["50ms", "100ms", "250ms"])
-    """Fixed times ahead also scored at every Δt (nearest whole number of steps, at least 1); the
-    summary's headline tables use them. Dropped at a Δt whose test episodes lack sequences that long."""
+    """Fixed times ahead scored at every Δt (nearest whole number of steps), for the headline tables."""
     episodes: int = 0
     """Use at most this many test episodes (0: all of them)."""
     scored_split: Literal["test", "val"] = "test"
-    """Whose episodes are predicted: test (what results report), or val, the checkpoints' (or the
-    split's) validation episodes, to choose settings such as the integrator or the budget without
-    looking at the test episodes. The readout is fitted on the training split either way."""
+    """Whose episodes are predicted: test, or val to choose settings without looking at test."""
     samples: int = 256
     """Sequences sampled per Δt (seeded)."""
     split: tuple[float, float, float] = TrainConfig.split_fractions
-    """Train/val/test fractions by episode (stratified by behaviour kind), used when no checkpoint
-    carries its split: the trainer's default, so references scored alone see the test episodes,
-    and the training-split scale, of a model trained with the defaults."""
+    """Train/val/test fractions used when no checkpoint carries its split (the trainer's default)."""
     split_seed: int = TrainConfig.split_seed
     """Seed of that split (the trainer's default)."""
     references: list[str] = field(default_factory=lambda: list(REFERENCES))
@@ -73,28 +62,19 @@ class PredictionErrorConfig:
     out: Path = Path("results/prediction_error")
     """Output folder (table, figures, summary, provenance)."""
     device: str = "auto"
-    """Torch device for models: auto (CUDA if present, else CPU), cpu, cuda."""
+    """Torch device for models: auto, cpu or cuda."""
     readout: str = "linear"
     """Latent -> frame readout fitted per latent model on the training split: linear or mlp."""
     readout_anchor: Literal["start", "none"] = "start"
-    """What a latent model's predicted frame is: the observed start frame plus the readout's change,
-    s_0 + R(z_t) - R(z_0) (start, the default: exact at horizon 0, and a latent that does not move
-    predicts hold, so the score measures what the dynamics add rather than the readout's own bias;
-    chosen on validation episodes, issue 13), or the readout of the predicted latent, R(z_t) (none).
-    The readout floor is anchored the same way; the readout's own fit errors are reported either way."""
+    """A latent model's predicted frame: start = s_0 + R(z_t) - R(z_0) (docs/decisions.md), none = R(z_t)."""
     adjust: Literal["round", "ceil"] = "round"
-    """A fixed-Δt model's adjusted mode applies it round(Δt/Δt_train) times per step (default: the
-    nearest reachable horizon) or ceil(Δt/Δt_train) times (the authors' planner)."""
+    """The adjusted mode's count: round (docs/decisions.md) or ceil (the authors' planner)."""
     quaternion_error: Literal["up-to-sign", "signed"] = "up-to-sign"
-    """How the objects' orientations (the frame's two quaternions) are scored: up to sign (the
-    default: q and -q are one rotation, and Meta-World's frame flips the sign of some objects' as
-    they turn, lever-pull's lever 80 times in 100 episodes, which a signed error charges as a jump
-    of about 2|q|), or signed, Meta-World's numbers as they stand."""
+    """Object quaternions scored up to sign (q and -q are one rotation; docs/decisions.md) or signed."""
     seed: int = 0
     """Seed of the sequence sampling and the bootstrap."""
     allow_other_store: bool = False
-    """Score checkpoints trained on another store (other seed, episodes or h) instead of refusing
-    them; their rows' note and provenance.json then say so."""
+    """Score checkpoints trained on another store instead of refusing them (noted in each row)."""
 
 
 def default_horizon(dt: float) -> int:
@@ -158,8 +138,7 @@ def score(pred: Predictor, ds: Dataset, start: np.ndarray, k: int, horizon: int,
 
 
 def skill_rows(df: pd.DataFrame) -> pd.DataFrame:
-    """Skill 1 - err/err_ref of every frame and latent RMSE row against its references at the same
-    Δt, horizon and group (all predictors are scored on the same starts). Point estimates: no CI."""
+    """Skill 1 - err/err_ref of each frame and latent RMSE row against its references (no CI)."""
     key = ["dt_ms", "horizon", "group"]
     frame = df[(df.metric == "frame_rmse") & (df.horizon > 0)]
     parts = []
@@ -201,8 +180,7 @@ def _grid(cfg: PredictionErrorConfig, models: list) -> tuple[list[float], list[f
 
 
 def _horizons(ds: Dataset, cfg: PredictionErrorConfig, dt: float, k: int, test: np.ndarray) -> tuple[int, set[int]]:
-    """Rollout length and the horizons scored at Δt: every step to the step horizon, plus the
-    physical horizons the test episodes have sequences for (longest first dropped)."""
+    """Rollout length and horizons scored at Δt: every step, plus the physical horizons that fit."""
     steps = cfg.horizon or default_horizon(dt)
     phys = physical_steps(dt, [parse_time(t) for t in cfg.physical_horizons])
     while phys and phys[-1] > steps and not ds.sequence_mask(k, phys[-1], test).any():
@@ -271,8 +249,7 @@ def evaluate(cfg: PredictionErrorConfig) -> pd.DataFrame:
 
 
 def _episodes(ds: Dataset, cfg: PredictionErrorConfig, models: list) -> tuple[np.ndarray, np.ndarray]:
-    """Training and scored episodes (``scored_split``): a checkpoint's own split when it has one
-    (all must agree)."""
+    """Training and scored episodes: a checkpoint's own split when it has one (all must agree)."""
     splits = {(tuple(m.test_episodes), tuple(m.val_episodes)) for m in models
               if getattr(m, "test_episodes", None) is not None}
     if len(splits) > 1:

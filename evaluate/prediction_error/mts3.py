@@ -1,18 +1,8 @@
-"""MTS3 checkpoints as predictors for ``evaluate.prediction_error`` (issue 7, the Appendix D protocol).
+"""MTS3 checkpoints as predictors for ``evaluate.prediction_error`` (the Appendix D protocol).
 
-MTS3 decodes observations itself, so it needs no readout; it has no reward head and no latent
-comparable to an encoding, so only frame errors are scored. Before each start it is given a
-context of 2·H observations at its training Δt, the start's observation the last of them (as
-the authors evaluate); then it predicts open loop with the recorded actions. At Δt = m·Δt_train
-each Δt-step is m applications of MTS3 with that step's action held (the paper's Appendix D),
-and the frame after the m-th is scored. A Δt that is not a whole multiple of Δt_train (or is
-shorter) gets round(Δt/Δt_train), at least 1, applications and a note saying so, as the
-fixed-Δt model's ``adjusted`` mode does.
-
-A start is scored only where its whole context is exact data at Δt_train (2·H - 1 steps of
-the hold grid ending at the start): :meth:`Mts3Predictor.context_mask` tells
-``prediction_error`` which starts those are, and it samples every predictor's starts from them.
-Horizon 0 is the observed start frame (MTS3 has conditioned on it), as for the references.
+After a context of 2·H observations at its training Δt it predicts open loop; a Δt-step of
+m·Δt_train is m applications with the action held (round(Δt/Δt_train), noted, when inexact).
+Only frame errors are scored, at starts whose whole context is exact data (:meth:`context_mask`).
 """
 
 from __future__ import annotations
@@ -72,8 +62,7 @@ class Mts3Predictor:
         self._k_train(ds)
 
     def context_mask(self, ds: Dataset, k: int, horizon: int) -> np.ndarray:
-        """Rows that can start a scored sequence: the 2·H - 1 Δt_train-steps before them are exact
-        (whatever k and horizon: the future is the caller's ``sequence_mask(k, horizon)``)."""
+        """Rows that can start a scored sequence: the 2·H - 1 Δt_train-steps before them are exact."""
         key = (id(ds), len(ds.rem))
         if key not in self._masks:
             kt, steps = self._k_train(ds), self.context - 1

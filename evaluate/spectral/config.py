@@ -19,7 +19,7 @@ class SpectralConfig:
     """Spectra, f_max, Δt_max and aliasing of high-rate tawm stores (Nyquist–Shannon, paper §3.2)."""
 
     store: list[Path] = field(default_factory=list)
-    """Stores to analyse (stores of the same task are pooled). None: the default dataset in data/."""
+    """Stores to analyse (one task's are pooled). None: the default dataset in data/."""
     out: Path = Path("results/spectral")
     """Folder for the tables, figures and provenance.json."""
     fractions: list[float] = field(default_factory=lambda: [0.99, 0.95])
@@ -29,18 +29,17 @@ class SpectralConfig:
     relevant_groups: list[str] = field(default_factory=lambda: list(GROUPS))
     """Groups whose fastest one sets the task's Δt_max (hand, gripper, object)."""
     dt_grid: SecondsList = field(default_factory=lambda: list(DEFAULT_DT_GRID))
-    """Δt values for aliasing and reconstruction (with units). The default drops those h does not divide."""
+    """Δt values for aliasing and reconstruction (with units); the default drops those h does not divide."""
     segment: Seconds = 2.0
-    """Welch segment length (frequency resolution 1/segment); shortened to the shortest episode."""
+    """Welch segment length, shortened to the shortest episode."""
     bootstrap: int = 200
-    """Bootstrap replicates (episodes resampled with replacement) for the f_max intervals."""
+    """Bootstrap replicates for the f_max intervals."""
     confidence: float = 0.95
     """Confidence level of the bootstrap intervals."""
     group_fmax: Literal["pooled", "max"] = "pooled"
-    """A group's f_max: of its dimensions' summed PSD (each weighted by its power), or the largest
-    f_max of its dimensions (a low-power contact jitter then sets it)."""
+    """A group's f_max: of its dimensions' summed PSD, or the largest of its dimensions' f_max."""
     min_std: float = 1e-4
-    """A dimension counts only if its within-episode std exceeds this (m, or quaternion units)."""
+    """Minimum within-episode std of a dimension that counts (m, or quaternion units)."""
     seed: int = 0
     """Seed of the bootstrap."""
     figures: bool = True

@@ -1,16 +1,8 @@
 """Spectral estimators on plain arrays (no store): the numerics behind ``evaluate.spectral``.
 
-Everything here works on signals sampled every ``h`` seconds, time along axis 0.
-
-- The PSD is Welch's estimate (``scipy.signal.welch``, Hann window, 50 % overlap, per-segment mean
-  removed), one-sided, in units²/Hz.
-- The *cumulative non-DC power* C(f) is the fraction of the PSD's power in the bins 0 < f' <= f
-  (the DC bin is left out: a position's mean says nothing about how fast it moves). C is drawn as a
-  piecewise-linear curve through (0, 0) and (f_i, C_i) so that f_max and the aliased fraction are
-  read off the *same* curve: the fraction of power above 1/(2·Δt) at Δt = 1/(2·f_max(q)) is 1 - q.
-- ``f_max(q)`` is the smallest f with C(f) >= q (q = 0.99 by default, also 0.95).
-- Reconstruction samples a signal every k rows and rebuilds the high-rate signal either linearly or
-  band-limited (``scipy.signal.resample_poly``: a windowed-sinc low-pass at the sampled Nyquist).
+Signals are sampled every ``h`` seconds, time along axis 0. The PSD is Welch's (Hann, 50 % overlap),
+one-sided, units²/Hz; C(f) is the fraction of non-DC power in 0 < f' <= f, piecewise linear, so
+f_max(q) and the aliased fraction 1 - q are read off one curve.
 """
 
 from __future__ import annotations
@@ -33,10 +25,7 @@ def velocity(x: np.ndarray, h: float) -> np.ndarray:
 
 
 def cumulative_power(psd: np.ndarray) -> np.ndarray:
-    """C at every bin (F, ...) with C[0] = 0 at DC and C[-1] = 1; all-zero columns stay 0.
-
-    The leading axis is frequency; any trailing axes (dimensions, bootstrap replicates) ride along.
-    """
+    """C at every bin (F, ...), C[0] = 0 at DC and C[-1] = 1; all-zero columns stay 0."""
     c = np.cumsum(psd[1:], axis=0)
     total = c[-1:]
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -45,10 +34,7 @@ def cumulative_power(psd: np.ndarray) -> np.ndarray:
 
 
 def fmax_from_cumulative(freqs: np.ndarray, cum: np.ndarray, fraction: float) -> np.ndarray:
-    """Smallest f with C(f) >= ``fraction`` for every trailing column of ``cum`` (F, ...).
-
-    Columns without power (C all zero) give NaN: they have no frequency content to speak of.
-    """
+    """Smallest f with C(f) >= ``fraction`` per trailing column of ``cum`` (NaN without power)."""
     if not 0.0 < fraction < 1.0:
         raise ValueError(f"fraction must be in (0, 1), got {fraction}")
     reached = cum >= fraction
@@ -87,12 +73,8 @@ def reconstruct_linear(samples: np.ndarray, k: int) -> np.ndarray:
 def reconstruct_bandlimited(samples: np.ndarray, k: int) -> np.ndarray:
     """Rows every k-th instant → every instant of the sampled span, by windowed-sinc interpolation.
 
-    ``resample_poly`` rather than the FFT ``resample``: an episode is not periodic, and the FFT
-    method's wrap-around jump (last sample to first) would ring over the whole episode. The line
-    through the first and last samples is taken out first and added back after, because a windowed
-    sinc's polyphase branches pass DC with slightly different gains, which on a position far from
-    zero (a hand at 0.6 m) shows as a comb of errors larger than the signal's own motion. A Kaiser
-    window with beta = 10 (about -100 dB stopband) keeps the filter's own ripple below 1e-4.
+    ``resample_poly`` (an episode is not periodic), with the end-to-end line taken out and added back
+    and a Kaiser window, beta = 10 (docs/decisions.md).
     """
     n = (samples.shape[0] - 1) * k + 1
     if k == 1:
@@ -104,10 +86,9 @@ def reconstruct_bandlimited(samples: np.ndarray, k: int) -> np.ndarray:
 
 
 def reconstruction_sse(x: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray, int]:
-    """Squared error per column of the linear and band-limited rebuilds of ``x`` sampled every k.
+    """Squared error per column of the linear and band-limited rebuilds over the sampled span only.
 
-    Only the sampled span (first to last sample) is scored: past the last sample a rebuild would be
-    an extrapolation, which is not what sampling loses. Returns (sse_linear, sse_band, n_rows).
+    Returns (sse_linear, sse_band, n_rows).
     """
     samples = x[::k]
     if samples.shape[0] < 2:
