@@ -1,15 +1,8 @@
-"""MTS3 planners in the closed-loop evaluation (the TAWM paper's Appendix D): MPPI with an MTS3
-checkpoint's dynamics and a TD-MPC2 checkpoint's reward, value and policy
-(``tawm_models.mts3.planning.Mts3Planning``), ``--mts3 PATH --mts3-value TDMPC2_PATH``.
+"""MTS3 planners in the closed-loop evaluation (the TAWM paper's Appendix D).
 
-At a control period Δt the planner applies MTS3 round(Δt/Δt_train) times per step with the action
-held (``Mts3Planning.steps_per``), and the runner commits each applied action to the adapter's
-history, one observation per environment step. The authors' own MTS3-MPPI script
-(edm-wang/TAWM ``MTS3/eval_mts3_multidt.py``) differs: 2·H zero-action warm-up steps at the
-default Δt, each predicted mean fed back as an observed one, ⌈Δt/Δt_train⌉ applications, no
-policy trajectories, a fixed-Δt TD-MPC2 checkpoint. ``--mts3-protocol authors`` runs that
-(``tawm_models.mts3.planning_authors``) on the authors' stepping (``--protocol tawm-paper``), the
-warm-up done by the environment (``tawm_data.envs.paper.PaperEnv(warmup=2·H)``) and handed to the planner.
+MPPI with an MTS3 checkpoint's dynamics and a TD-MPC2 checkpoint's reward, value and policy
+(``--mts3 PATH --mts3-value TDMPC2_PATH``), or the authors' own protocol (``--mts3-protocol
+authors``); the difference is in docs/evaluate.md.
 """
 
 from __future__ import annotations

@@ -1,8 +1,4 @@
-"""The figures' backend and how they are saved.
-
-Command lines write files only, so outside a notebook the backend is Agg (no display is needed or
-opened); inside a Jupyter kernel the notebook's own backend is left alone so figures show inline.
-"""
+"""The figures' backend (Agg outside a notebook, the kernel's inside) and how they are saved."""
 
 from __future__ import annotations
 

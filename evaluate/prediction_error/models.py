@@ -1,28 +1,8 @@
 """Model checkpoints as predictors for ``evaluate.prediction_error``.
 
-TD-MPC2-style models are latent and have no decoder, so each gets a **readout** fitted on the
-training split with the world model frozen: latent -> 18-D frame. The training episodes are cut
-in two (seeded, by episode): the readout is fitted on one part and checked on the other, and
-both errors are reported (``readout_train_rmse``, ``readout_heldout_rmse``). ``linear`` (the
-default) is ridge least squares with the ridge chosen on the held-out part; ``mlp`` is that
-linear map plus a 2 × 256 Mish residual whose last layer starts at zero, trained with Adam and
-stopped at its best held-out error (the linear map itself included), so on held-out data it is
-never worse than ``linear``. Its error at horizon 0 (encode then decode, no dynamics) and at
-every horizon on the true states (``readout_rmse``, the readout's floor) are reported beside a
-dynamics-only error (``frame_rmse_dynamics``: readout of the prediction vs readout of the
-encoded truth), so readout and dynamics errors are never confused. By default (``anchor`` start)
-every frame is read relative to the observed start frame, s_0 + R(z_t) - R(z_0): horizon 0 is then
-exact and the readout's bias cancels, so what is scored is the change the dynamics predict.
-
-In latent space each model is compared with its own trivial predictors: *latent hold* (the
-encoding of the start) and *latent constant velocity* (z_0 + m·(z_0 - z_-1), z_-1 the encoding
-of the observation Δt before the start, or of the episode's first one), which give the
-denominators of the latent skill scores.
-
-A fixed-Δt model at a Δt it was not trained on is scored twice: ``direct`` (one application
-per step) and ``adjusted`` (applied round(Δt/Δt_train) times per step with the same action, the
-paper's purple curves, or ⌈Δt/Δt_train⌉ times as the authors with ``--adjust ceil``:
-``tawm_models.planner_models.adjusted_steps``); the note says when Δt is not a multiple of Δt_train.
+TD-MPC2-style latents get a readout to the 18-D frame fitted on the training split (linear ridge
+or an MLP residual), reported beside its own errors and a dynamics-only error; a fixed-Δt model
+is scored ``direct`` and ``adjusted``. The method is in docs/evaluate.md.
 """
 
 from __future__ import annotations
@@ -175,11 +155,11 @@ def _ridge(z: torch.Tensor, y: torch.Tensor, ridge: float):
 
 def fit_readout(kind: str, z: torch.Tensor, y: torch.Tensor, check: tuple | None = None,
                 scale: torch.Tensor | None = None):
-    """A frozen map latent -> frame fitted on (z, y); ``linear`` (ridge) or ``mlp``.
+    """A frozen map latent -> frame fitted on (z, y): ``linear`` (ridge) or ``mlp``.
 
-    ``check`` = (z, y) held out: picks the ridge and stops the MLP (at its best check error,
-    the linear map counted as step 0). Returns (readout, {"train": rmse, "heldout": rmse}) in
-    units of ``scale`` (default: y's std) when ``check`` is given, else the readout alone."""
+    ``check`` = held-out (z, y) picks the ridge and stops the MLP; then returns (readout,
+    {"train": rmse, "heldout": rmse}) in units of ``scale``, else the readout alone.
+    """
     if kind not in ("linear", "mlp"):
         raise UserError(f"unknown --readout {kind!r}: use linear or mlp")
     checked = check is not None
@@ -221,10 +201,7 @@ def _fit_mlp(z, y, zc, yc, scale, linear) -> nn.Module:
 
 def load_models(paths: list[Path], ds: Dataset, device: str, readout: str = "linear",
                 allow_other_store: bool = False, adjust: str = "round", anchor: str = "start") -> list:
-    """Predictors for the given checkpoints; refuses ones trained on another task or layout, and
-    (unless ``allow_other_store``, then noted in ``store_note``) on another store.
-    ``adjust``: the adjusted mode's rule for fixed-Δt models (round or ceil); ``anchor``: how
-    latent models' frames are read out (none or start, ``PredictionErrorConfig.readout_anchor``)."""
+    """Predictors for the given checkpoints; refuses other tasks or layouts, and other stores unless allowed."""
     if not paths:
         return []
     from tawm_models.checkpoint import load_checkpoint, load_world_model, other_store_note

@@ -1,8 +1,6 @@
 """Predictors scored by ``evaluate.prediction_error``: the reference floors and a common protocol.
 
-Every predictor rolls out open loop from the observation at a sequence's first row with the
-recorded actions, at one Δt = k·h, and returns the frames it predicts (step 0 included: for a
-latent model that is the readout of the encoding; for the references the true frame).
+Each rolls out open loop at Δt = k·h with the recorded actions and returns its frames, step 0 included.
 """
 
 from __future__ import annotations
@@ -55,9 +53,7 @@ class Hold:
 
 
 class ConstantVelocity:
-    """Extrapolate the change since the previous frame (Δt earlier) at constant rate; an object's
-    turn is taken between its two quaternions in one hemisphere, so a sign jump of Meta-World's
-    quaternion between the frames (q and -q: one rotation) is not extrapolated as motion."""
+    """Extrapolate the change since the previous frame at constant rate (quaternions sign-aligned)."""
 
     name, kind = "constant-velocity", "reference"
 
@@ -73,11 +69,7 @@ class ConstantVelocity:
 
 
 class Linear:
-    """Per-Δt least squares: frame' - frame = W [obs, action, 1], fit on the training split.
-
-    Rolled out on its own predictions (the observation's previous-frame block is the previous
-    prediction). A small ridge term keeps constant (zero-padded) dimensions well posed.
-    """
+    """Per-Δt least squares frame' - frame = W [obs, action, 1], fit on the training split, rolled out."""
 
     name, kind = "linear", "reference"
 

@@ -1,25 +1,8 @@
 """``python -m evaluate.spectral``: how fast do a task's dynamics move, and what does sampling at Δt lose?
 
-The paper (§3.2) argues from Nyquist–Shannon, f_sample > 2·f_max, but never measures f_max and so
-finds Δt_max by trial. This module measures it from high-rate stores (one row every physics step h):
-
-- Welch power spectra of every frame dimension and of its finite-difference velocity, per task and
-  per behaviour kind, averaged over episodes (the table carries the episode count).
-- **f_max(q)**: the frequency below which the fraction q (default 99 %, also 95 %) of the non-DC
-  power lies, per dimension, per group (hand, gripper, object: its fastest active dimension) and per
-  task (its fastest relevant group), with a percentile bootstrap interval over episodes.
-- **Δt_max = 1 / (2·f_max)** per group, and per task from its fastest relevant group, on the
-  ``--basis`` spectra (default ``velocity``: the frame's change over Δt is what a world model
-  predicts, and a position's power is dominated by the slow excursion of the whole episode, so the
-  position's f_max says little about its fastest motion; both bases are in the table).
-- **Aliasing** for each Δt of the grid: the fraction of power above 1/(2Δt), and the error of each
-  frame dimension sampled every Δt and rebuilt at h (linear and band-limited) against the recording.
-
-Outputs under ``--out``: ``fmax``, ``aliasing`` and ``summary`` tables (csv and parquet), ``psd``
-(parquet only: thousands of frequency rows per dimension), ``provenance.json`` (config, versions,
-git commit, stores and their manifest digests), and seaborn figures per task plus ``dt_max.png``.
-The definitions are spelled out in ``evaluate.spectral.analysis``; the numerics are in
-``evaluate.spectral.core``.
+The paper (§3.2) argues from Nyquist–Shannon but never measures f_max; this measures it from
+high-rate stores: spectra, f_max(q) with bootstrap intervals, Δt_max = 1/(2·f_max), and aliasing
+at each Δt, as tables and figures under ``--out`` (docs/evaluate.md).
 """
 
 from __future__ import annotations
@@ -132,9 +115,7 @@ def run(cfg: SpectralConfig) -> SpectralResult:
 
 
 def headline(result: SpectralResult, cfg: SpectralConfig) -> pd.DataFrame:
-    """Δt_max per task over all its episodes at the first fraction, in both bases, with what
-    sampling at the recommended grid Δt costs: aliased power (the chosen basis) and the linear
-    rebuild error (frames, in units of each dimension's std), worst over the relevant groups."""
+    """Δt_max per task at the first fraction, both bases, with the aliasing and rebuild cost at the grid's Δt."""
     s = result.summary
     s = s[(s["behaviour"] == "all") & (s["fraction"] == cfg.fractions[0])]
     rows = []

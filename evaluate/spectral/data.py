@@ -1,9 +1,6 @@
 """Signals for the spectral analysis: a store's frames cut into episodes, with names and groups.
 
-The Meta-World frame (docs/design.md §3) is [0:3] hand xyz, [3] gripper opening, [4:7] object 1
-position, [7:11] object 1 quaternion (w, x, y, z), [11:14] object 2 position, [14:18] object 2
-quaternion; tasks with one object leave object 2 at zero, and such dimensions drop out of the
-analysis because they carry no power.
+The frame is docs/design.md §3's; a one-object task's zero object-2 dimensions carry no power.
 """
 
 from __future__ import annotations
@@ -48,11 +45,7 @@ class Recording:
 
 
 def continuous_quaternions(frames: np.ndarray) -> np.ndarray:
-    """Flip quaternion signs so that consecutive rows lie in the same hemisphere.
-
-    q and -q are the same rotation; a sign flip in the recorded frame would be a jump of 2|q| in the
-    signal, i.e. broadband power that no motion produced. Zero-padded quaternions stay zero.
-    """
+    """Flip quaternion signs so consecutive rows share a hemisphere (a flip would be broadband power)."""
     out = frames.copy()
     for sl in _QUATS:
         q = out[:, sl]
