@@ -1,9 +1,5 @@
-"""Checkpoints with provenance: weights and training state beside the config that made them,
-package versions, the dataset's fingerprint and split, and the git commit.
-
-A checkpoint is a ``torch.save`` of plain types and tensors (``weights_only=True``) with keys
-format, kind, update, config, model, dataset, provenance, learner and trainer; checkpoints/best.pt
-is a copy of the one with the lowest held-out validation metric.
+"""Checkpoints with provenance: weights and training state beside their config, package versions,
+the dataset's fingerprint and split, and the git commit (a ``torch.save`` of plain types and tensors).
 """
 
 from __future__ import annotations

@@ -1,9 +1,7 @@
 """LayerNorm -> affine -> Mish as one CPU kernel, forward and backward (TD-MPC2's hidden layer).
 
-On the CPU the eager block's ~10 elementwise passes, not the matmuls, dominate an update; the kernel
-makes one pass per row. It is C, compiled once per machine into the user's cache and loaded with
-ctypes. :func:`ln_mish` uses it where :func:`enabled` says so (a per-machine measurement, or
-``TAWM_FUSED=1``/``0``), else the eager ops; both agree to float32 rounding (docs/decisions.md).
+C, compiled once per machine and loaded with ctypes; :func:`ln_mish` uses it where :func:`enabled`
+says so, else the eager ops, which agree to float32 rounding (docs/decisions.md).
 """
 
 from __future__ import annotations

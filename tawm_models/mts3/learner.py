@@ -78,11 +78,10 @@ class Mts3Learner:
 
     @property
     def selection_metric(self) -> str:
-        """Validation metric for checkpoint selection: held-out open-loop NLL after 2·H observations.
+        """Checkpoint-selection metric: held-out open-loop NLL after 2·H observations (docs/decisions.md).
 
-        The one-step NLL when sequences are too short. MTS3 overfits small stores, so the last checkpoint
-        is not the one to use (the authors' trainer also keeps the best validation loss).
-        """
+The one-step NLL when sequences are too short.
+"""
         return "nll_open_loop" if self.horizon > 2 * self.cfg.window else "nll"
 
     @property
@@ -155,7 +154,7 @@ class Mts3Learner:
 
     @torch.no_grad()
     def evaluate(self, batch: Any) -> dict[str, float]:
-        """NLL and RMSE (normalised units): ``loss`` under fixed-seed masks, ``nll``/``rmse`` one step, ``*_open_loop``."""
+        """NLL and RMSE (normalised units): ``loss`` (fixed-seed masks), one-step and ``*_open_loop``."""
         self._check_dt(batch)
         self.model.eval()
         obs, action, target = self._sequences(batch)

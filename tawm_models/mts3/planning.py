@@ -1,10 +1,7 @@
 """MTS3 as the dynamics of the MPPI planner, with a TD-MPC2 model's reward, value and policy.
 
-The TAWM paper's Appendix D. MPPI's protocol carries no history, so :class:`Mts3Planning` keeps one
-per environment: call ``encode(obs)`` (MPPI.plan does), ``commit(action, dt)`` after each env step
-and ``reset(envs)`` at an episode's start. The choices the published method leaves open (abstract
-actions of windows entered while planning, inputs at a control period of m·Δt_train) are in
-docs/mts3.md.
+The TAWM paper's Appendix D. :class:`Mts3Planning` keeps each environment's history: call
+``commit(action, dt)`` after each env step and ``reset(envs)`` at an episode's start (docs/mts3.md).
 """
 
 from __future__ import annotations
