@@ -1,4 +1,4 @@
-"""Held-out validation losses of training runs against updates and training episodes (issue 13).
+"""Held-out validation losses of training runs against updates and training episodes.
 
     python scripts/learning_curve.py runs/lc-tawm-n12 runs/lc-tawm-n37 runs/main-tawm-lever-pull-v3
 

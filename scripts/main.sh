@@ -9,7 +9,7 @@
 #   4. choose each model's controller checkpoint by its policy prior's closed-loop success on
 #      validation seed 1 (python -m evaluate.closed_loop.select), then run both priors and the
 #      scripted expert on test seeds 2 and 3 at 10-50 ms;
-#   5. print issue 13's targets (scripts/targets.py; MPPI's closed-loop target needs the MPPI run
+#   5. print the offline recipe's targets (scripts/targets.py; MPPI's closed-loop target needs the MPPI run
 #      README.md gives, ~20 minutes more).
 # Rerunning it resumes: finished stages are kept, not redone.
 set -euo pipefail

@@ -36,7 +36,7 @@ PHYSICAL_HORIZON_S = 0.25
 
 @dataclass
 class TargetsConfig:
-    """Print issue 13's targets with their figures."""
+    """Print the offline recipe's targets with their figures."""
 
     tawm: Path
     """Time-aware run folder (its selected checkpoint is used) or checkpoint file."""

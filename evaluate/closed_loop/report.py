@@ -19,7 +19,7 @@ from scipy import stats
 GROUP = ["controller", "kind", "model", "mode", "plan_dt_ms", "task", "protocol", "dt_ms", "paper_dt_ms"]
 COLUMNS = [*GROUP, "metric", "value", "ci_low", "ci_high", "n", "n_seeds", "note"]
 PAPER_REFERENCE = {
-    # The authors' logs (issue 8): mean success over their nine tasks, their protocol, at the paper's Δt (ms).
+    # The authors' logs: mean success over their nine tasks, their protocol, at the paper's Δt (ms).
     "authors: fixed-Δt baseline": {1: .76, 2.5: .91, 5: .84, 10: .49, 20: .18, 30: .16, 50: .11},
     "authors: time-aware RK4": {1: .85, 2.5: .97, 5: .98, 10: .93, 20: .92, 30: .80, 50: .57},
     "authors: time-aware Euler": {1: .96, 2.5: .97, 5: 1.0, 10: .97, 20: .92, 30: .94, 50: .81},

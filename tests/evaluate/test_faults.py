@@ -1,4 +1,4 @@
-"""The evaluations against damaged stores, bad outputs, an unreachable scheduler and Ctrl-C (issue 15):
+"""The evaluations against damaged stores, bad outputs, an unreachable scheduler and Ctrl-C:
 one line each, nothing written."""
 
 from __future__ import annotations

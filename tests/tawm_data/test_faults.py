@@ -1,4 +1,4 @@
-"""Damaged stores, kills inside creation, Ctrl-C and bad input (issue 15): each ends in one line,
+"""Damaged stores, kills inside creation, Ctrl-C and bad input: each ends in one line,
 nothing is written over a store that does not verify, and readers refuse what verify would."""
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """``collect --workers 2`` killed with SIGKILL or stopped with Ctrl-C: no worker outlives it, Ctrl-C
-prints one line, and ``--resume`` then finishes the store (issue 15)."""
+prints one line, and ``--resume`` then finishes the store."""
 
 from __future__ import annotations
 

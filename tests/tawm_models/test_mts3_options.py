@@ -1,4 +1,4 @@
-"""MTS3 options of issue 11: the encoders' LayerNorm off by default, the task_imp curriculum."""
+"""MTS3 options as the authors' code has them: the encoders' LayerNorm off by default, the task_imp curriculum."""
 
 import pytest
 import torch

@@ -1,6 +1,6 @@
 """MTS3 learns: held-out NLL on a system with a slow hidden parameter, and on a real store.
 
-Thresholds were measured with one thread (figures in the phase-1 report on issue 7). On the
+Thresholds were measured with one thread (figures below). On the
 oscillators below, 300 updates of the default (authors') parametrisation take the held-out
 open-loop NLL after a 2·H context from 6.25-6.46 to 1.54-2.80, its RMSE to 0.302-0.333
 (seeds 0-4). Broken variants trained the same way: fed no actions 2.95-4.27 / 0.453-0.463,

@@ -1,4 +1,4 @@
-"""The trainer and checkpoints against bad stores, bad outputs, Ctrl-C and foreign stores (issue 15)."""
+"""The trainer and checkpoints against bad stores, bad outputs, Ctrl-C and foreign stores."""
 
 from __future__ import annotations
 

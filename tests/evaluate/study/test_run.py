@@ -19,7 +19,7 @@ from evaluate.study.profiles import SMOKE, Variant
 
 BAD = Variant("fixed-bad", ("--model", "fixed", "--dt.fixed", "25ms", "--updates", "0"), "baseline", 25.0)
 FUTURE = Variant("tawm-future", ("--model", "tawm", "--no-such-option", "1"), "time-aware",
-                 requires="issue 99: --no-such-option")
+                 requires="a future option: --no-such-option")
 KEEP = ("tawm-euler", "fixed-25ms", "mts3")
 
 
@@ -51,7 +51,7 @@ def test_every_stage_runs_and_the_report_answers_from_its_tables(study):
     assert any("/update2" in n and states[n] == "done" for n in states)  # learning-curve cells
     out = cfg.out_path()
     report = (out / "report.md").read_text()
-    for q in ("## 1.", "## 2.", "## 3.", "authors' logs", "not there yet: needs issue 99: --no-such-option"):
+    for q in ("## 1.", "## 2.", "## 3.", "authors' logs", "not there yet: needs a future option: --no-such-option"):
         assert q in report
     for name in ("cells", "one_step_error", "success", "learning_curves", "paper_comparison", "episodes",
                  "prediction_error", "validation"):
@@ -168,7 +168,7 @@ def test_the_whole_smoke_profile_through_the_cli(tmp_path):
     assert res.returncode == 0, res.stderr[-2000:]
     assert "failed" not in res.stdout and "report:" in res.stdout
     cells = pd.read_parquet(tmp_path / "out" / "tables" / "cells.parquet")
-    assert set(cells.status) == {"done"}  # issue 11's options are on main: every variant runs
+    assert set(cells.status) == {"done"}  # the time-consistency options exist: every variant runs
     assert "collect/lever-pull-v3/long-holds" in set(cells.cell)  # the authors' configuration's store
 
 
