@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
+import time
+
+import torch
+
 import tawm_models.fused as fused
+from tawm_models.flops import time_matmuls
 
 
 def path_line(fused_run: dict | None, eager_run: dict | None) -> str:
@@ -19,6 +25,34 @@ def path_line(fused_run: dict | None, eager_run: dict | None) -> str:
     return (f"default path: {default} ({how}); here fused {fused_run['ms']:.1f} ms vs eager {eager_run['ms']:.1f} ms "
             f"(wall), {fused_run['cpu_ms']:.1f} vs {eager_run['cpu_ms']:.1f} ms (CPU): the {faster} path is faster, "
             f"{'the default' if faster == default else 'NOT the default'}")
+
+
+@contextlib.contextmanager
+def one_thread():
+    """Run the block with one torch thread."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+def one_thread_cpu(fn, records, n: int = 7) -> tuple[float, float]:
+    """(CPU-time median of ``fn``, CPU time of its recorded matmuls), both at one torch thread.
+
+    The ratio the benchmarks assert: one thread's CPU time barely moves when other jobs share the
+    cores, where wall time and multi-threaded CPU time (OpenMP spin-waits) do.
+    """
+    with one_thread():
+        fn()
+        times = []
+        for _ in range(n):
+            start = time.process_time()
+            fn()
+            times.append(time.process_time() - start)
+        bound = min(time_matmuls(records, timer=time.process_time) for _ in range(2))
+    return sorted(times)[n // 2], bound
 
 
 def torch_profile_table(fn, runs: int = 3, rows: int = 12) -> str:

@@ -1,4 +1,4 @@
-"""Data-path benchmarks (issue 3): sampler throughput, and load time and memory of a 1 M-row store.
+"""Data-path benchmarks: sampler throughput, and load time and memory of a 1 M-row store.
 
 Run: .venv/bin/pytest benchmarks/test_bench_data.py -m benchmark --benchmark-enable -p no:cacheprovider -s
 
@@ -31,7 +31,7 @@ from tawm_data.store import DATA_KEYS, META_KEYS, Store
 
 pytestmark = pytest.mark.benchmark
 BATCH = 256
-GOAL_PER_S = 1_000_000  # exact transitions per second (issue 3)
+GOAL_PER_S = 1_000_000  # exact transitions per second (the data path's goal)
 
 
 @pytest.fixture(scope="module")
@@ -123,7 +123,7 @@ def test_load_memory(store_path: Path) -> None:
     print(f"load RSS: peak resident set grows by {rss_mib:.0f} MiB ({rss_mib * 2**20 / sizes['store']:.2f}x "
           "the uncompressed store), native allocations included")
     assert len(ds.frame) >= 1_000_000
-    assert peak <= 2 * sizes["store"], "the issue bounds memory by ~2x the store's uncompressed size"
+    assert peak <= 2 * sizes["store"], "the data path bounds memory by ~2x the store's uncompressed size"
 
 
 def _rss_growth_mib(store_path: Path) -> float:

@@ -1,4 +1,4 @@
-"""World-model update speed (issue 4): fixed-Δt vs time-aware Euler vs time-aware RK4 at TD-MPC2's
+"""World-model update speed: fixed-Δt vs time-aware Euler vs time-aware RK4 at TD-MPC2's
 preset 1, batch 256, horizon 3, each against a matmul FLOP bound measured in the same run.
 
 Run: .venv/bin/pytest benchmarks/test_bench_models.py -m benchmark --benchmark-enable -p no:cacheprovider -s
@@ -12,9 +12,11 @@ thread they are what the update costs even while other jobs share the cores. Thr
 the default path (``tawm_models.fused.enabled()``); ``fixed-fused`` and ``fixed-eager`` are the
 fixed-Δt update with the fused LayerNorm+Mish kernel forced on and off, so the report says whether
 the default is the faster path.
-Goals: fixed ≤ 1.5× its bound (issue 4), ≤ 2.0× (issue 17); time-aware/fixed ≤ 1.15 (Euler), ≤ 2.5 (RK4).
+Goals: fixed ≤ 1.5× its bound at first, ≤ 2.0× now; time-aware/fixed ≤ 1.15 (Euler), ≤ 2.5 (RK4).
+Asserted on one thread's CPU time (``benchmarks.report.one_thread_cpu``), with margins for a busy
+2-core machine: each update ≤ MAX_X_BOUND × its bound, time-aware / fixed ≤ MAX_X_FIXED.
 
-``test_stacking_bound`` asks whether issue 17's stacked training (K models in one process) can pay
+``test_stacking_bound`` asks whether stacked training (K models in one process) can pay
 here: it times the same update at batch 1. What a batch-1 update costs (Python, dispatch, autograd
 bookkeeping and matmuls too small to matter) is the most that stacking K models could share among
 them; whatever grows with the batch each model still pays alone. So ``t(256) / (t(256) − t(1))``
@@ -32,7 +34,7 @@ import pytest
 import torch
 
 import tawm_models.fused as fused
-from benchmarks.report import path_line, torch_profile_table
+from benchmarks.report import one_thread_cpu, path_line, torch_profile_table
 from tawm_models.agent import TDMPC2Learner
 from tawm_models.config import LearnerConfig, ModelConfig
 from tawm_models.flops import record_matmuls, time_matmuls, total_macs
@@ -43,6 +45,11 @@ KINDS = {"fixed": (False, "euler"), "tawm-euler": (True, "euler"), "tawm-rk4": (
          "fixed-fused": (False, "euler"), "fixed-eager": (False, "euler")}
 FORCED = {"fixed-fused": True, "fixed-eager": False}
 RESULTS: dict[str, dict] = {}
+# At 1 thread, idle, the default update measured 1.58-1.89x its bound, eager forced 2.18-2.55x
+# (README, Benchmarks); the bounds leave ~1.6x room.
+MAX_X_BOUND = {"fixed": 3.0, "tawm-euler": 3.0, "tawm-rk4": 3.0, "fixed-fused": 3.0, "fixed-eager": 4.0}
+# Goals 1.15 and 2.5; the time-aware update does the fixed one's work plus a Δt input (RK4: four d calls).
+MAX_X_FIXED = {"tawm-euler": 1.5, "tawm-rk4": 3.5}
 
 
 
@@ -77,14 +84,17 @@ def test_update_speed(benchmark, kind, threads):
         bound = min(bound, time_matmuls(records))  # best of before and after: the machine is shared
         cpu = sorted(_cpu_seconds(learner.update, batch) for _ in range(8))[4]
         bound_cpu = time_matmuls(records, timer=time.process_time)
+        cpu1, bound1 = one_thread_cpu(lambda: learner.update(batch), records)
     median = benchmark.stats.stats.median
     RESULTS[kind] = {"ms": median * 1e3, "bound_ms": bound * 1e3, "cpu_ms": cpu * 1e3, "bound_cpu_ms": bound_cpu * 1e3,
-                     "gflop": 2 * total_macs(records) / 1e9, "params": learner.model.total_params}
+                     "gflop": 2 * total_macs(records) / 1e9, "params": learner.model.total_params,
+                     "cpu1_ms": cpu1 * 1e3, "bound1_ms": bound1 * 1e3}
     benchmark.extra_info.update(RESULTS[kind], threads=threads, ratio_to_bound=median / bound)
+    assert cpu1 / bound1 <= MAX_X_BOUND[kind], f"{kind} update {cpu1 / bound1:.2f}x its bound (1 thread, CPU)"
 
 
 def test_report(threads):
-    """The issue's table: updates/s, FLOP bound, and the ratios, from the runs above."""
+    """The table: updates/s, FLOP bound, and the ratios, from the runs above."""
     if "fixed" not in RESULTS:
         pytest.skip("run with the update benchmarks")
     fixed, fixed_cpu = RESULTS["fixed"]["ms"], RESULTS["fixed"]["cpu_ms"]
@@ -96,17 +106,21 @@ def test_report(threads):
         lines.append(f"{kind:12s} {r['ms']:9.1f} {1e3 / r['ms']:9.2f} {r['gflop']:6.2f} {r['bound_ms']:8.1f} "
                      f"{r['ms'] / r['bound_ms']:7.2f} {r['ms'] / fixed:7.2f} | {r['cpu_ms']:7.1f} "
                      f"{r['bound_cpu_ms']:7.1f} {r['cpu_ms'] / r['bound_cpu_ms']:7.2f} {r['cpu_ms'] / fixed_cpu:7.2f}")
+    lines.append("asserted, 1 thread, CPU: " + ", ".join(
+        f"{k} {r['cpu1_ms']:.0f} ms = {r['cpu1_ms'] / r['bound1_ms']:.2f}x bound" for k, r in RESULTS.items()))
     lines.append(path_line(RESULTS.get("fixed-fused"), RESULTS.get("fixed-eager")))
-    lines.append("goals: fixed <= 1.5x bound (issue 4), <= 2.0x (issue 17); tawm-euler/fixed <= 1.15; tawm-rk4/fixed <= 2.5")
+    lines.append("goals: fixed <= 2.0x bound (1.5x at first); tawm-euler/fixed <= 1.15; tawm-rk4/fixed <= 2.5")
     if RESULTS["fixed"]["ms"] > 2.0 * RESULTS["fixed"]["bound_ms"]:
         learner, batch = _setup("fixed")
         lines.append("the default update is above 2.0x its bound; where its time goes (torch.profiler, 3 updates):")
         lines.append(torch_profile_table(lambda: learner.update(batch)))
     print("\n".join(lines))
+    slower = {k: RESULTS[k]["cpu1_ms"] / RESULTS["fixed"]["cpu1_ms"] for k in MAX_X_FIXED if k in RESULTS}
+    assert all(x <= MAX_X_FIXED[k] for k, x in slower.items()), f"time-aware / fixed update: {slower}"
 
 
 def test_stacking_bound(threads):
-    """Issue 17's stacked-training goal (≥ 1.5× separate processes) against what this CPU allows."""
+    """The stacked-training goal (≥ 1.5× separate processes) against what this CPU allows."""
     rows = []
     for kind in ("fixed", "tawm-euler"):
         learner, batch = _setup(kind)

@@ -1,10 +1,12 @@
 """Recorder throughput vs raw ``mj_step`` and Meta-World's own loop, measured in one run.
 
 Run: ``bash scripts/bench.sh benchmarks/test_bench_recorder.py``. Goals: recorder rows/s >= 0.5x
-raw ``mj_step`` steps/s per core (issue 2; about 10x Meta-World's ``env.step`` at frame_skip 1);
-with the reward/success labels >= 0.35x (issue 17). Tasks with a vectorised reward twin
+raw ``mj_step`` steps/s per core (about 10x Meta-World's ``env.step`` at frame_skip 1);
+with the reward/success labels >= 0.35x. Tasks with a vectorised reward twin
 (tawm_data.batch_labels: the paper's nine) label an episode at once; the others (reach here) call Meta-World's
 ``evaluate_state`` per row. Both labelled rates are reported, so the report shows what the twin gives.
+Asserted (ratios of one run; README's table): labelled rows/s >= 0.03x the same episodes' physics in C
+(measured 0.11-0.68x), and with a twin >= 1.5x the per-row path (measured 3-7x).
 """
 
 import time
@@ -88,10 +90,12 @@ def test_recorder_rows_per_second_vs_raw_mj_step(benchmark, task, behaviour, sch
     if labelled / raw < 0.35:
         print("labelled recording is below 0.35x raw mj_step; where a 1.25 s episode's time goes (cProfile):")
         print(python_profile_table(lambda: rec.record(98, behaviour, 1.25, schedule, 0.05)))
+    assert labelled / physics >= 0.03, f"labelled recording {labelled / physics:.2f}x its own physics"
+    assert not twin or labelled >= 1.5 * per_row, f"vectorised labels {labelled / per_row:.2f}x the per-row path"
 
 
 def _record_labelled_per_row(rec, seed, behaviour, schedule):
-    """A labelled recording by Meta-World's own evaluate_state at every row (the path before issue 17)."""
+    """A labelled recording by Meta-World's own evaluate_state at every row (the path before the vectorised twins)."""
     ep = rec.record(seed, behaviour, DURATION, schedule, 0.05, label=False)
     return rec.label_each_row(ep.sim_state, ep.frame.astype(np.float64), ep.action, ep.goal)  # timing only
 
