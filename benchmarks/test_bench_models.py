@@ -46,9 +46,10 @@ KINDS = {"fixed": (False, "euler"), "tawm-euler": (True, "euler"), "tawm-rk4": (
 FORCED = {"fixed-fused": True, "fixed-eager": False}
 RESULTS: dict[str, dict] = {}
 # At 1 thread, idle, the default update measured 1.58-1.89x its bound, eager forced 2.18-2.55x
-# (README, Benchmarks); the bounds leave ~1.6x room.
+# (README, Benchmarks); beside the study (load ~8 on 2 cores, 2026-12-22) 1.47-1.64x, eager 2.12x.
 MAX_X_BOUND = {"fixed": 3.0, "tawm-euler": 3.0, "tawm-rk4": 3.0, "fixed-fused": 3.0, "fixed-eager": 4.0}
-# Goals 1.15 and 2.5; the time-aware update does the fixed one's work plus a Δt input (RK4: four d calls).
+# Goals 1.15 and 2.5 (measured beside the study: 0.93 and 1.32); the time-aware update does the
+# fixed one's work plus a Δt input (RK4: four d calls).
 MAX_X_FIXED = {"tawm-euler": 1.5, "tawm-rk4": 3.5}
 
 

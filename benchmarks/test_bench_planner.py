@@ -46,8 +46,10 @@ SETTINGS = [(6, 512, 64, 24, 3), (4, 256, 32, 12, 3), (3, 128, 16, 8, 3), (2, 12
             (2, 64, 8, 4, 3), (1, 64, 8, 4, 3), (2, 32, 4, 4, 3)]
 RESULTS: dict[str, dict] = {}
 # At 1 thread, idle, the default plan measured 1.46-1.73x its bound, eager forced 2.10-2.24x
-# (README, Benchmarks); the bounds leave ~1.7x room.
-MAX_X_BOUND = {"fixed": 3.0, "tawm-euler": 3.0, "fixed-fused": 3.0, "fixed-eager": 4.0}
+# (README, Benchmarks); beside the study (load ~8 on 2 cores, 2026-12-22) 1.56-1.62x, eager 3.48x.
+# Time-aware / fixed: 1.03 there (bound 1.6); cheapest / TD-MPC2's settings 0.054 (bound 0.5);
+# 4 batched environments / 1, per environment, 0.90 (bound 1.1).
+MAX_X_BOUND = {"fixed": 3.0, "tawm-euler": 3.0, "fixed-fused": 3.0, "fixed-eager": 5.0}
 
 
 

@@ -1,4 +1,4 @@
-"""Issue 13's targets on held-out test episodes: each target, its figure, met or missed.
+"""The offline recipe's targets on held-out test episodes: each target, its figure, met or missed.
 
 Reads the tables the evaluation CLIs wrote (``python -m evaluate.prediction_error``, ``python -m
 evaluate.closed_loop``) and computes the one figure they do not report, the time-aware model's
