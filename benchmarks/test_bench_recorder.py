@@ -5,8 +5,9 @@ raw ``mj_step`` steps/s per core (about 10x Meta-World's ``env.step`` at frame_s
 with the reward/success labels >= 0.35x. Tasks with a vectorised reward twin
 (tawm_data.batch_labels: the paper's nine) label an episode at once; the others (reach here) call Meta-World's
 ``evaluate_state`` per row. Both labelled rates are reported, so the report shows what the twin gives.
-Asserted (ratios of one run; README's table): labelled rows/s >= 0.03x the same episodes' physics in C
-(measured 0.11-0.68x), and with a twin >= 1.5x the per-row path (measured 3-7x).
+Asserted (ratios of one run): labelled rows/s >= 0.03x the same episodes' physics in C (README's
+table: 0.11-0.68x; beside the study, 2026-12-22: 0.18-0.37x), and with a twin >= 1.2x the per-row
+path (README: 3-7x; beside the study: 2.0-2.5x).
 """
 
 import time
@@ -91,7 +92,7 @@ def test_recorder_rows_per_second_vs_raw_mj_step(benchmark, task, behaviour, sch
         print("labelled recording is below 0.35x raw mj_step; where a 1.25 s episode's time goes (cProfile):")
         print(python_profile_table(lambda: rec.record(98, behaviour, 1.25, schedule, 0.05)))
     assert labelled / physics >= 0.03, f"labelled recording {labelled / physics:.2f}x its own physics"
-    assert not twin or labelled >= 1.5 * per_row, f"vectorised labels {labelled / per_row:.2f}x the per-row path"
+    assert not twin or labelled >= 1.2 * per_row, f"vectorised labels {labelled / per_row:.2f}x the per-row path"
 
 
 def _record_labelled_per_row(rec, seed, behaviour, schedule):
