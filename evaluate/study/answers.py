@@ -1,8 +1,8 @@
-"""The answer sentences, computed from the aggregated tables (never written by hand).
+"""The answers, computed from the aggregated tables (never written by hand), one rule per question
+(:data:`RULES`), applied identically to success and to each prediction error.
 
-Two results differ when their 95 % intervals do not overlap; otherwise they are called
-indistinguishable. A table without the rows a question needs gives ``None`` and the report says
-which cells are missing.
+Two results differ when their 95 % intervals do not overlap; otherwise they are indistinguishable.
+A table without the rows a question needs gives ``None`` and the report says what is missing.
 """
 
 from __future__ import annotations
@@ -13,18 +13,26 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+RULES = {
+    "q1": "**Yes** when, at the baseline's {ref:g} ms control period, the time-aware model's 95 % interval overlaps "
+          "the baseline's or lies on its better side, **and** at no slower control period does it lie wholly on the "
+          "worse side. How far the model falls from its own {ref:g} ms figure is reported beside the verdict, not in it.",
+    "q2": "At each control period the time-aware model is **better** or **worse** than a baseline where their 95 % "
+          "intervals do not overlap, otherwise **indistinguishable**.",
+    "q3": "**Yes** when the time-aware model needs more updates than the baseline to come within 10 % of the best "
+          "value either reaches on its learning curve.",
+}
+"""One rule per question, the same for every metric (the report states them once, at the top)."""
+MIN_DISTINCT = 4
+"""A rank correlation is printed only for a row with at least this many distinct values."""
+
 
 def fmt(row) -> str:
     if row is None:
         return "n/a"
     if math.isnan(row["ci_low"]) or math.isnan(row["ci_high"]):
-        return f"{row['value']:.3g} (no interval: one sample)"
+        return f"{row['value']:.3g} (no interval)"
     return f"{row['value']:.3g} [{row['ci_low']:.3g}, {row['ci_high']:.3g}]"
-
-
-def _bounds(row) -> tuple[float, float]:
-    lo, hi = row["ci_low"], row["ci_high"]
-    return (row["value"], row["value"]) if math.isnan(lo) or math.isnan(hi) else (lo, hi)
 
 
 def _has_ci(row) -> bool:
@@ -36,98 +44,154 @@ def compare(a, b, higher_is_better: bool) -> str:
     either has none (one sample): a difference of two points is not a result."""
     if not (_has_ci(a) and _has_ci(b)):
         return "untested"
-    (alo, ahi), (blo, bhi) = _bounds(a), _bounds(b)
-    if alo > bhi:
+    if a["ci_low"] > b["ci_high"]:
         return "better" if higher_is_better else "worse"
-    if ahi < blo:
+    if a["ci_high"] < b["ci_low"]:
         return "worse" if higher_is_better else "better"
     return "indistinguishable"
 
 
-def _series(df: pd.DataFrame, variant: str) -> dict[float, pd.Series]:
-    sel = df[df.variant == variant] if len(df) else df
+def series(df: pd.DataFrame | None, variant: str) -> dict[float, pd.Series]:
+    sel = df[df.variant == variant] if df is not None and len(df) else pd.DataFrame()
     return {round(float(r.dt_ms), 6): r for _, r in sel.iterrows()}
 
 
-def _ms(dts: list[float]) -> str:
-    return ", ".join(f"{d:g}" for d in sorted(dts)) + " ms" if dts else "none"
+def ms(dts) -> str:
+    return ", ".join(f"{d:g}" for d in sorted(dts)) + " ms" if len(dts) else "none"
 
 
-def _over(row) -> str:
-    """' on N task(s) × M seed(s)', from an aggregated row's counts (empty when it has none)."""
-    if row is None or "n_tasks" not in row or "n_seeds" not in row:
-        return ""
-    return f" on {int(row['n_tasks'])} task(s) × {int(row['n_seeds'])} seed(s)"
+def verdicts(p: dict, b: dict, dts, higher_is_better: bool) -> dict[str, list[float]]:
+    """The control periods at which p is better, worse, indistinguishable or untested against b."""
+    said = {d: compare(p[d], b[d], higher_is_better) for d in dts}
+    return {k: [d for d in dts if said[d] == k] for k in ("better", "worse", "indistinguishable", "untested")}
 
 
-def _all_zero(*series: dict) -> bool:
-    values = [r["value"] for s in series for r in s.values()]
-    return bool(values) and all(v == 0 for v in values)
-
-
-def _verdicts(p: dict, b: dict, dts: list[float], higher_is_better: bool) -> dict[str, list[float]]:
-    """The Δt at which p is better, worse, indistinguishable or untested against b."""
-    verdict = {d: compare(p[d], b[d], higher_is_better) for d in dts}
-    return {k: [d for d in dts if verdict[d] == k] for k in ("better", "worse", "indistinguishable", "untested")}
-
-
-def _said(sel: dict[str, list[float]]) -> str:
-    untested = f", with no interval to tell at {_ms(sel['untested'])}" if sel["untested"] else ""
-    return (f"better at {_ms(sel['better'])}, worse at {_ms(sel['worse'])} and "
-            f"indistinguishable at {_ms(sel['indistinguishable'])}{untested}")
-
-
-def q1(table: pd.DataFrame, primary: str, baseline: str, dt_ref: float, higher_is_better: bool, what: str) -> str | None:
-    """Comparable at the baseline's rate, and no degradation at the slower rates?"""
-    p, b = _series(table, primary), _series(table, baseline)
-    ref = round(dt_ref, 6)
+def q1(table: pd.DataFrame | None, primary: str, baseline: str, ref: float, higher_is_better: bool) -> dict | None:
+    """Question 1 by :data:`RULES` for one metric: the verdict and what it rests on."""
+    p, b = series(table, primary), series(table, baseline)
+    ref = round(ref, 6)
     if ref not in p or ref not in b:
         return None
-    if higher_is_better and _all_zero(p, b):
-        return (f"Not answered by {what}: {primary} and {baseline} both have {what} 0 at every Δt, so the "
-                "comparison carries no information (models too weak; see issue 13).")
-    at_ref = compare(p[ref], b[ref], higher_is_better)
-    if at_ref == "untested":
-        return (f"Cannot tell ({what}): at the baseline's {dt_ref:g} ms, {primary} has {fmt(p[ref])} against "
-                f"{baseline}'s {fmt(b[ref])}, with no intervals to compare.")
-    slower = [d for d in p if d > ref]
-    worse = [d for d in slower if d in b and compare(p[d], b[d], higher_is_better) == "worse"]
-    if higher_is_better:
-        # Success should not fall with Δt (the task is the same), so degrading is measured against the
-        # model's own 25 ms figure; errors grow with Δt by nature, so there only the baseline is a yardstick.
-        # The baseline's verdicts at the slower rates are said either way: a model can degrade and still win.
-        degraded = [d for d in slower if _has_ci(p[d]) and _has_ci(p[ref]) and p[d]["ci_high"] < p[ref]["ci_low"]]
-        tail = (f"at the slower rates ({_ms(slower)}) it never falls below its {dt_ref:g} ms interval" if not degraded
-                else f"it falls below its {dt_ref:g} ms interval at {_ms(degraded)} ("
-                     + ", ".join(f"{fmt(p[d])} at {d:g} ms" for d in sorted(degraded)) + ")")
-        verdict = _verdicts(p, b, [d for d in slower if d in b], higher_is_better)
-        if any(verdict.values()):
-            tail += f"; against {baseline} there it is " + _said(verdict)
-    else:
-        degraded = worse
-        tail = (f"at the slower rates ({_ms(slower)}) it is never worse than {baseline}" if not worse
-                else f"it is worse than {baseline} at {_ms(worse)}")
-    yes = at_ref in ("better", "indistinguishable") and not degraded
-    word = {"better": "better than", "worse": "worse than", "indistinguishable": "indistinguishable from"}[at_ref]
-    return (f"{'Yes' if yes else 'No'} ({what}): at the baseline's {dt_ref:g} ms, {primary} has {fmt(p[ref])} against "
-            f"{baseline}'s {fmt(b[ref])}{_over(p[ref])} ({word} it), and {tail}.")
+    slower = sorted(d for d in p if d > ref and d in b)
+    out = {"p": p[ref], "b": b[ref], "at_ref": compare(p[ref], b[ref], higher_is_better), "slower": slower,
+           "higher_is_better": higher_is_better, "own_rows": p,
+           "worse": [d for d in slower if compare(p[d], b[d], higher_is_better) == "worse"],
+           "own": [(d, p[d]) for d in sorted(p) if d > ref and _has_ci(p[d]) and _has_ci(p[ref])
+                   and (p[d]["ci_high"] < p[ref]["ci_low"] if higher_is_better else p[d]["ci_low"] > p[ref]["ci_high"])]}
+    if higher_is_better and all(r["value"] == 0 for s in (p, b) for r in s.values()):
+        return {**out, "verdict": "uninformative"}
+    if out["at_ref"] == "untested":
+        return {**out, "verdict": "untested"}
+    yes = out["at_ref"] in ("better", "indistinguishable") and not out["worse"]
+    return {**out, "verdict": "yes" if yes else "no"}
+
+
+def _own(v: dict, ref: float, higher_is_better: bool) -> str:
+    """Beside the verdict: the model at its slowest rate against its own reference figure."""
+    if not v["slower"]:
+        return ""
+    d = max(v["slower"])
+    r = v["own_rows"][d]
+    off = any(x == d for x, _ in v["own"])
+    side = ("below" if higher_is_better else "above") if off else "within"
+    return f"{fmt(r)} at {d:g} ms, {side} its own {ref:g} ms interval"
+
+
+def q1_detail(v: dict | None, what: str, primary: str, baseline: str, ref: float) -> str | None:
+    """One metric's verdict as a sentence (the question's section lists one per metric)."""
+    if v is None:
+        return None
+    head = {"yes": "Yes", "no": "No", "untested": "Cannot tell", "uninformative": "Not answered"}[v["verdict"]]
+    if v["verdict"] == "uninformative":
+        return f"{head} by {what}: {primary} and {baseline} are 0 at every control period."
+    word = {"better": "better than", "worse": "worse than", "indistinguishable": "indistinguishable from",
+            "untested": "not comparable with (no interval)"}[v["at_ref"]]
+    slower = (f"worse than it at {ms(v['worse'])}" if v["worse"] else "worse at none") + \
+        f" of the slower control periods ({ms(v['slower'])})"
+    own = _own(v, ref, v["higher_is_better"])
+    return (f"{head} by {what}: at {ref:g} ms, {primary} {fmt(v['p'])} is {word} {baseline} {fmt(v['b'])}; "
+            f"{slower}" + (f"; beside the verdict, its own {what}: {own}" if own else "") + ".")
+
+
+def overall(found: dict[str, dict | None]) -> str | None:
+    """'Yes', 'No' or 'Yes by …, no by …' over the metrics that could be decided."""
+    decided = {w: v["verdict"] for w, v in found.items() if v is not None and v["verdict"] in ("yes", "no")}
+    if not decided:
+        return None
+    yes = [w for w, x in decided.items() if x == "yes"]
+    no = [w for w, x in decided.items() if x == "no"]
+    if not no:
+        return "Yes" if len(yes) == 1 else "Yes by every measure"
+    if not yes:
+        return "No" if len(no) == 1 else "No by every measure"
+    return f"Yes by {', '.join(yes)}; no by {', '.join(no)}"
+
+
+def q1_answer(found: dict[str, dict | None], primary: str, baseline: str, ref: float) -> str | None:
+    """The first screen's one sentence for question 1 (``found``: metric -> :func:`q1`)."""
+    head = overall(found)
+    if head is None:
+        return None
+    here = {w: v for w, v in found.items() if v is not None and v["verdict"] in ("yes", "no")}
+    at = "; ".join(f"{w} {fmt(v['p'])} against {fmt(v['b'])}" for w, v in here.items())
+    worse = [f"{w} at {ms(v['worse'])}" for w, v in here.items() if v["worse"]]
+    slower = sorted({d for v in here.values() for d in v["slower"]})
+    tail = f"worse by {'; '.join(worse)}" if worse else f"worse at none of the slower control periods ({ms(slower)})"
+    own = [f"{w} {_own(v, ref, v['higher_is_better'])}" for w, v in here.items() if v["slower"]]
+    beside = f" Beside the verdict, its own figures: {'; '.join(own)}." if own else ""
+    return f"{head}. At {ref:g} ms, {primary} against {baseline}: {at}; it is {tail}.{beside}"
+
+
+def span(dts: list[float], grid: list[float]) -> str:
+    """Control periods as runs of the grid they come from: '1–30 ms', 'every period', 'none'."""
+    if not dts:
+        return "none"
+    if len(dts) == len(grid) and len(grid) > 2:
+        return f"every period ({grid[0]:g}–{grid[-1]:g} ms)"
+    idx = [grid.index(d) for d in sorted(dts)]
+    runs, start = [], idx[0]
+    for prev, cur in zip(idx, [*idx[1:], None], strict=True):
+        if cur != prev + 1:
+            sep = ", " if prev - start == 1 else "–"  # two neighbours read as two
+            runs.append(f"{grid[start]:g}" if start == prev else f"{grid[start]:g}{sep}{grid[prev]:g}")
+            start = cur
+    return ", ".join(runs) + " ms"
 
 
 def q2(against: dict[str, pd.DataFrame], primary: str, higher_is_better: bool, what: str) -> str | None:
-    """Where the time-aware model is better, worse or indistinguishable, against each baseline rate
-    (``against``: baseline -> the table holding both, over the strata both have)."""
-    parts, seen = [], False
+    """Where the time-aware model is better, worse or indistinguishable, against each baseline
+    (``against``: baseline -> the table holding both, over the tasks and seeds both have)."""
+    parts = []
     for base, table in against.items():
-        p, b = _series(table, primary), _series(table, base)
-        seen = seen or bool(p)
+        p, b = series(table, primary), series(table, base)
         common = sorted(set(p) & set(b))
-        if not common:
-            continue
-        note = " (all 0: uninformative)" if higher_is_better and _all_zero({d: p[d] for d in common}, {d: b[d] for d in common}) else ""
-        parts.append(f"against {base}{_over(p[common[0]])} it is {_said(_verdicts(p, b, common, higher_is_better))}{note}")
-    if not seen or not parts:
+        if common:
+            v = verdicts(p, b, common, higher_is_better)
+            untested = f", untested at {span(v['untested'], common)}" if v["untested"] else ""
+            parts.append(f"against {base} better at {span(v['better'], common)}, worse at {span(v['worse'], common)}, "
+                         f"indistinguishable at {span(v['indistinguishable'], common)}{untested}")
+    return f"By {what}, {primary} is " + "; ".join(parts) + "." if parts else None
+
+
+def q2_answer(m: dict, primary: str) -> str | None:
+    """One sentence: per baseline, where the primary is better by each measure; where worse, if anywhere."""
+    parts, worse = [], []
+    for base in next(iter(m.values()))[0]:
+        said = []
+        for w, (vs, _, hib, _) in m.items():
+            pr, ba = series(vs.get(base), primary), series(vs.get(base), base)
+            common = sorted(set(pr) & set(ba))
+            if common:
+                v = verdicts(pr, ba, common, hib)
+                said.append(f"by {w} at {span(v['better'], common)}")
+                worse += [f"by {w} against {base} at {span(v['worse'], common)}"] if v["worse"] else []
+        if said:
+            parts.append(f"against {base} better " + ", ".join(said))
+    if not parts:
         return None
-    return f"By {what}, {primary}: " + "; ".join(parts) + "."
+    return (f"{primary} is " + "; ".join(parts) + "; " + ("worse " + "; ".join(worse) if worse else "worse nowhere")
+            + " (elsewhere indistinguishable; the tables under question 1).")
+
 
 
 def first_reaching(curve: pd.Series, target: float, higher_is_better: bool) -> int | None:
@@ -135,52 +199,70 @@ def first_reaching(curve: pd.Series, target: float, higher_is_better: bool) -> i
     return int(hit.index.min()) if len(hit) else None
 
 
-def q3(curves: pd.DataFrame, primary: str, baseline: str, metric: str, batch: int, higher_is_better: bool,
-       what: str) -> str | None:
+def q3(curves: pd.DataFrame, primary: str, baseline: str, metric: str, higher_is_better: bool) -> dict | None:
     """Updates each model needs to come within 10 % of the best value either reaches."""
     sel = curves[curves.metric == metric] if len(curves) else curves
-    series = {v: sel[sel.variant == v].set_index("update").value.sort_index() for v in (primary, baseline)}
-    if any(s.index.nunique() < 2 for s in series.values()):
+    curve = {v: sel[sel.variant == v].set_index("update").value.sort_index() for v in (primary, baseline)}
+    if any(s.index.nunique() < 2 for s in curve.values()):
         return None
-    best = max(s.max() for s in series.values()) if higher_is_better else min(s.min() for s in series.values())
+    best = max(s.max() for s in curve.values()) if higher_is_better else min(s.min() for s in curve.values())
     if higher_is_better and best <= 0:
-        return f"Not answered by {what}: it is 0 at every checkpoint of {primary} and {baseline}."
+        return {"verdict": "uninformative", "best": best, "reach": {}, "last": {}}
     target = 0.9 * best if higher_is_better else 1.1 * best
-    reach = {v: first_reaching(s, target, higher_is_better) for v, s in series.items()}
-    rp, rb = reach[primary], reach[baseline]
-    more = rp is None or (rb is not None and rp > rb)
-    said = {v: f"after {r} updates ({r * batch:,} sequences)" if r is not None else f"not within {int(series[v].index.max())} updates"
-            for v, r in reach.items()}
-    return (f"{'Yes' if more else 'No'} ({what}): within 10 % of the best either reaches ({best:.3g}), {primary} "
-            f"gets there {said[primary]}, {baseline} {said[baseline]}.")
+    reach = {v: first_reaching(s, target, higher_is_better) for v, s in curve.items()}
+    more = reach[primary] is None or (reach[baseline] is not None and reach[primary] > reach[baseline])
+    return {"verdict": "yes" if more else "no", "best": best, "reach": reach,
+            "last": {v: int(s.index.max()) for v, s in curve.items()}}
+
+
+def _reached(v: dict, variant: str) -> str:
+    r = v["reach"].get(variant)
+    return f"after {r:,} updates" if r is not None else f"not within its {v['last'][variant]:,} updates"
+
+
+def q3_detail(v: dict | None, what: str, primary: str, baseline: str, batch: int) -> str | None:
+    if v is None:
+        return None
+    if v["verdict"] == "uninformative":
+        return f"Not answered by {what}: 0 at every checkpoint of {primary} and {baseline}."
+    return (f"{'Yes' if v['verdict'] == 'yes' else 'No'} by {what}: within 10 % of the best either reaches "
+            f"({v['best']:.3g}), {primary} gets there {_reached(v, primary)}, {baseline} {_reached(v, baseline)} "
+            f"({batch} sequences per update).")
+
+
+def q3_answer(found: dict[str, dict | None], primary: str, baseline: str) -> str | None:
+    head = overall(found)
+    if head is None:
+        return None
+    here = {w: v for w, v in found.items() if v is not None and v["verdict"] in ("yes", "no")}
+    parts = "; ".join(f"by {w} {primary} gets within 10 % of the best value {_reached(v, primary)}, {baseline} "
+                      f"{_reached(v, baseline)}" for w, v in here.items())
+    return f"{head}: {parts}."
 
 
 def trend(ours: dict[float, float], theirs: dict[float, float]) -> str:
-    """Spearman's rank correlation across Δt between our success and the authors'."""
+    """Spearman's rank correlation across paper Δt between our success and the authors', where
+    our row takes at least :data:`MIN_DISTINCT` distinct values; otherwise n/a and why."""
     common = sorted(set(ours) & set(theirs))
-    if len(common) < 3:
-        return f"{len(common)} common Δt: too few for a trend"
     a, b = [ours[d] for d in common], [theirs[d] for d in common]
-    if np.ptp(a) == 0 or np.ptp(b) == 0:
-        return f"ours is constant ({a[0]:.3g}) across {len(common)} Δt: no ranking to compare"
-    rho = stats.spearmanr(a, b).statistic
-    # A row of zeros with one success gets a sizeable ρ from where that one success fell: say so.
-    distinct = len(set(a))
-    ties = f", ours taking only {distinct} distinct values" if distinct < len(common) else ""
-    return f"Spearman ρ = {rho:.2f} across {len(common)} Δt{ties}"
+    distinct = len(set(np.round(a, 9)))
+    if distinct < MIN_DISTINCT or len(set(b)) < 2:
+        return (f"n/a (ours takes {distinct} distinct value(s) over {len(common)} paper Δt; a rank correlation "
+                f"needs at least {MIN_DISTINCT})")
+    return f"Spearman ρ = {stats.spearmanr(a, b).statistic:.2f} over {len(common)} paper Δt"
 
 
 def paper_sentence(ours: dict[str, dict[float, float]], theirs: dict[str, dict[float, float]], primary: str,
                    baseline: str) -> str | None:
-    """Does our tawm-paper table rank Δt and models as the authors' does?"""
+    """Does our table under the authors' stepping rank paper Δt and models as their logs do?"""
     if not any(ours.values()):
         return None
     parts = [f"{name}: {trend(ours[name], theirs[name])}" for name in theirs if ours.get(name)]
     p, b = ours.get(primary, {}), ours.get(baseline, {})
-    common = sorted(set(p) & set(b) & set(theirs[primary]))
+    common = sorted(set(p) & set(b) & set(theirs.get(primary, {})) & set(theirs.get(baseline, {})))
     if common:
         above = sum(p[d] > b[d] for d in common)
         above_theirs = sum(theirs[primary][d] > theirs[baseline][d] for d in common)
         parts.append(f"{primary} above {baseline} at {above} of {len(common)} paper Δt here, {above_theirs} of "
-                     f"{len(common)} in the authors' logs")
-    return "Trends against the authors' logs — " + "; ".join(parts) + "."
+                     f"{len(common)} in their logs")
+    return "Trends against the authors' logs (our tasks): " + "; ".join(parts) + "."

@@ -39,7 +39,7 @@ def error_vs_dt(error: pd.DataFrame, path: Path) -> Path:
         _lines(ax, error, "one-step frame RMSE (train-std units)")
         if (error.value > 0).all():  # errors span decades (the references at 1 ms to tawm-authors): log
             ax.set_yscale("log")
-    ax.set_xlabel("control period Δt (ms)")
+    ax.set_xlabel("control period (ms)")
     ax.set_title("Held-out prediction error (fixed-Δt models at their better mode)")
     _legend(ax)
     return save(fig, path)
@@ -54,11 +54,13 @@ def success_vs_dt(success: pd.DataFrame, paper: pd.DataFrame, path: Path) -> Pat
             _lines(ax, sel, "success at any step", colours)
         if protocol == "tawm-paper" and len(paper):
             for model, g in paper.groupby("model"):
-                ax.plot(g.paper_dt_ms, g.authors, ls="--", color="grey", alpha=0.7)
-                ax.annotate(f"authors: {model}", (g.paper_dt_ms.iloc[-1], g.authors.iloc[-1]), fontsize=6, color="grey")
-        ax.set_xlabel("the paper's Δt (ms; agent step 10·Δt)" if protocol == "tawm-paper" else "control period Δt (ms)")
-        ax.set_title(f"protocol {protocol}" + (" (grey: the authors' logs, success at the last step)"
-                                                 if protocol == "tawm-paper" else ""), fontsize=9)
+                ax.plot(g.paper_dt_ms, g.authors_our_tasks, ls="--", color="grey", alpha=0.7)
+                ax.annotate(f"authors: {model}", (g.paper_dt_ms.iloc[-1], g.authors_our_tasks.iloc[-1]), fontsize=6,
+                            color="grey")
+        ax.set_xlabel("paper Δt (ms; control period = 10 × paper Δt)" if protocol == "tawm-paper"
+                      else "control period (ms)")
+        ax.set_title(("the authors' stepping (grey: their logs over our tasks, success at the last step)"
+                      if protocol == "tawm-paper" else "our stepping"), fontsize=9)
         _legend(ax)
     return save(fig, path)
 
@@ -76,4 +78,46 @@ def learning_curves(curves: pd.DataFrame, path: Path) -> Path:
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
         _legend(ax)
+    return save(fig, path)
+
+
+def _band(ax, g: pd.DataFrame, label: str, colour: str) -> None:
+    """A reference (expert, random) as a band: its 95 % interval across control periods."""
+    g = g.sort_values("dt_ms")
+    ax.fill_between(g.dt_ms, g.ci_low.fillna(g.value), g.ci_high.fillna(g.value), color=colour, alpha=0.2,
+                    label=f"{label} (95 % interval)")
+
+
+def overview(success: pd.DataFrame, paper: pd.DataFrame, profile, path: Path) -> Path:
+    """The first screen's figure: success (any step) against control period, log axis; our stepping
+    solid, the authors' dashed at its control period (10 × paper Δt); expert and random as bands;
+    the primary and the profile's baselines only."""
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    shown = [profile.primary, *(v.name for v in profile.variants if v.role == "baseline")]
+    colours = dict(zip(shown, ["black", *plt.cm.tab10.colors], strict=False))
+    sel = success.assign(period=success.dt_ms.astype(float) * (success.protocol == "tawm-paper").map({True: 10, False: 1})) \
+        if len(success) else success
+    ticks = set()
+    for (variant, protocol), g in (sel.groupby(["variant", "protocol"]) if len(sel) else []):
+        g = g.sort_values("period")
+        ticks |= set(g.period)
+        if variant in ("expert", "random") and protocol == "ours":
+            _band(ax, g.assign(dt_ms=g.period), variant, "green" if variant == "expert" else "red")
+        elif variant in colours:
+            ours = protocol == "ours"
+            ax.plot(g.period, g.value, marker="o" if ours else "s", ls="-" if ours else "--", color=colours[variant],
+                    lw=2.2 if variant == profile.primary else 1.2,
+                    label=f"{variant}, " + ("our stepping" if ours else "authors' stepping"))
+    ax.set_xscale("log")
+    if ticks:
+        ax.set_xticks(sorted(ticks), [f"{t:g}" for t in sorted(ticks)])
+    ax.minorticks_off()
+    ax.set_xlabel("control period (ms); the authors' stepping at 10 × paper Δt")
+    ax.set_ylabel("success at any step")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    ax.set_title("Success against control period (points: mean over tasks and training seeds)", fontsize=9)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    fig.tight_layout()
     return save(fig, path)

@@ -15,14 +15,14 @@ import numpy as np
 import pandas as pd
 
 from evaluate.common.outputs import write_provenance, write_table
-from evaluate.study import answers, figures, tables
+from evaluate.study import answers, authors, figures, sections, setup, tables
 from evaluate.study.cells import FINISHED, STUDY_VERSION, Cell
 from evaluate.study.profiles import Profile
 
 QUESTIONS = {
     "q1": "Using the same planner, does the time-aware model perform comparably to the baseline at the default "
           "observation rate, without degrading at lower observation rates?",
-    "q2": "For which Δt does the time-aware model outperform or underperform the baseline?",
+    "q2": "For which Δt (control period) does the time-aware model outperform or underperform the baseline?",
     "q3": "Does the time-aware model need more training samples than the baseline?",
 }
 
@@ -33,93 +33,193 @@ def _ours(success: pd.DataFrame, protocol: str) -> pd.DataFrame:
 
 
 def paper_table(final: pd.DataFrame, profile: Profile, any_step: pd.DataFrame | None = None) -> pd.DataFrame:
-    """Our tawm-paper success at the last step (their metric; ``final``) beside the authors' logs
-    (evaluate.closed_loop.report.PAPER_REFERENCE), and ours at any step (``any_step``) beside it."""
+    """Our success under the authors' stepping at the last step (their metric; ``final``) and at any
+    step (``any_step``) beside their logs' means over our tasks and over their nine
+    (:mod:`evaluate.study.authors`), per model and paper Δt."""
     from evaluate.closed_loop.report import PAPER_REFERENCE
+    from evaluate.study.profiles import PAPER_TASKS
 
+    dts = tuple(float(d) for d in next(iter(PAPER_REFERENCE.values())))
+    mine, _ = authors.reference(profile.tasks, dts)
+    nine, _ = authors.reference(PAPER_TASKS, dts)
     present = {v.name for v in profile.variants}
     names = {"baseline": (profile.reference_baseline,), "RK4": (profile.rk4,),
              "Euler": (profile.primary, *([profile.authors] if profile.authors in present else []))}
     ours, anyw = _ours(final, "tawm-paper"), _ours(any_step if any_step is not None else final.iloc[:0], "tawm-paper")
 
     def cell(table: pd.DataFrame, variant: str, dt: float):
-        mine = table[(table.variant == variant) & np.isclose(table.dt_ms.astype(float), dt)] if len(table) else table
-        return mine.iloc[0] if len(mine) else None
+        found = table[(table.variant == variant) & np.isclose(table.dt_ms.astype(float), dt)] if len(table) else table
+        return found.iloc[0] if len(found) else None
 
     rows = []
-    for label, ref in PAPER_REFERENCE.items():
-        for variant, (dt, theirs) in itertools.product(next(v for k, v in names.items() if k in label), ref.items()):
+    for label in nine:
+        variants = next(v for k, v in names.items() if k in label)
+        for variant, dt in itertools.product([v for v in variants if v in present or v == profile.primary], dts):
             r, a = cell(ours, variant, dt), cell(anyw, variant, dt)
-            rows.append({"model": variant, "paper_dt_ms": dt, "authors": theirs,
+            rows.append({"model": variant, "paper_dt_ms": dt, "control_period_ms": 10 * dt,
+                         "authors_our_tasks": mine[label].get(dt, np.nan), "authors_nine_tasks": nine[label].get(dt, np.nan),
                          "ours": np.nan if r is None else r.value, "ci_low": np.nan if r is None else r.ci_low,
                          "ci_high": np.nan if r is None else r.ci_high, "n": 0 if r is None else int(r.n),
                          "ours_any_step": np.nan if a is None else a.value})
     return pd.DataFrame(rows)
 
 
+SUCCESS_CI = ("95 % intervals: training seeds resampled, then each drawn seed's episodes, every task kept; "
+              "expert and random have one seed, so only their episodes")
+ERROR_CI = ("95 % intervals: training seeds resampled, then each drawn seed's error redrawn from its own interval "
+            "over test episodes, every task kept; hold, linear and constant-velocity have none")
+WORDS = ("**Words.** *Control period*: the simulated time between two decisions (our Δt); the paper's Δt is a tenth "
+         "of it (docs/design.md §1). *Our stepping*: tawm's physics stepping at the control period; *the authors' "
+         "stepping*: Meta-World's `env.step` as their code calls it, at paper Δt. A fixed-Δt model away from its own "
+         "period runs *direct* (one model step per decision) or *adjusted* (round(period / its Δt) model steps per "
+         "decision); tables show the better of the two. References: *hold* repeats the last frame, *linear* and "
+         "*constant-velocity* extrapolate it.")
+REFS = ("expert", "random")
+ERR_REFS = ("hold", "linear", "constant-velocity")
+
+
 def _missing(line: str | None, cells: list[str]) -> str:
     if line is not None:
         return line
-    shown = ", ".join(cells[:8]) + (f" and {len(cells) - 8} more" if len(cells) > 8 else "")
-    return f"Not answered: cells {shown or '(none planned)'} missing."
+    shown = ", ".join(f"`{c}`" for c in cells[:4]) + (f" and {len(cells) - 4} more" if len(cells) > 4 else "")
+    return (f"Not answered: {len(cells)} computation(s) still missing ({shown})." if cells
+            else "Not answered: nothing planned.")
 
 
-def _md(df: pd.DataFrame, cols: list[str]) -> str:
-    if df is None or df.empty:
-        return "(no rows)"
-    return df[cols].round(4).to_markdown(index=False)
+def _metrics(profile: Profile, t: dict[str, pd.DataFrame]) -> dict[str, tuple[dict, pd.DataFrame, bool, str]]:
+    """Each measure: its table per baseline (over the tasks and seeds both have), its pooled table,
+    whether higher is better, and the missing-cells key."""
+    baselines = [v.name for v in profile.variants if v.role == "baseline"]
+    out = {"success": ({o: _ours(_against(t, "success", o), "ours") for o in baselines}, _ours(t["success"], "ours"),
+                       True, "control"),
+           "one-step error": ({o: tables.best_mode(_against(t, "one_step_error", o), True) for o in baselines},
+                              tables.best_mode(t["one_step_error"], True), False, "prediction")}
+    if "error_ahead" in t:
+        out[f"error {tables.AHEAD_S:g} s ahead"] = (
+            {o: tables.best_mode(_against(t, "error_ahead", o), True) for o in baselines},
+            tables.best_mode(t["error_ahead"], True), False, "prediction")
+    return out
 
 
 def render(profile: Profile, t: dict[str, pd.DataFrame], missing: dict[str, list[str]], header: str = "") -> str:
     """The report's markdown from the aggregated tables (pure: the tests feed it synthetic tables)."""
-    err = tables.best_mode(t["one_step_error"], lower_is_better=True)
-    ours = _ours(t["success"], "ours")
-    baselines = [v.name for v in profile.variants if v.role == "baseline"]
     p, b, ref = profile.primary, profile.reference_baseline, profile.reference_dt_ms
-    pairs = {o: _versus(t, o) for o in baselines}
-    s_vs, e_vs, a_vs = ({o: v[i] for o, v in pairs.items()} for i in range(3))
-    ahead = tables.best_mode(t["error_ahead"], lower_is_better=True) if "error_ahead" in t else None
-    ahead_what = f"frame error {tables.AHEAD_S:g} s ahead"
-    batch = int(profile.train_args[profile.train_args.index("--batch-size") + 1]) if "--batch-size" in profile.train_args else 256
-    cols = ["variant", "mode", "dt_ms", "value", "ci_low", "ci_high", "n_seeds", "n_tasks"]
-    lines = [f"# Study `{profile.name}`: the paper's three questions", "", header, "",
-             f"## 1. {QUESTIONS['q1']}", "",
-             "- " + _missing(answers.q1(s_vs.get(b, ours), p, b, ref, True, "success at any step"), missing["control"]),
-             "- " + _missing(answers.q1(e_vs.get(b, err), p, b, ref, False, "one-step prediction error"), missing["prediction"]),
-             *(["- " + _missing(answers.q1(a_vs.get(b, ahead), p, b, ref, False, ahead_what), missing["prediction"])]
-               if ahead is not None else []), "",
-             "Rests on `tables/success.csv` (protocol ours; figure `figures/success_vs_dt.png`) and "
-             "`tables/one_step_error.csv` (figure `figures/error_vs_dt.png`).", "",
-             "![success against Δt](figures/success_vs_dt.png)", "", "![error against Δt](figures/error_vs_dt.png)", "",
-             *_coverage(ours, p), f"## 2. {QUESTIONS['q2']}", "",
-             "- " + _missing(answers.q2(s_vs, p, True, "success at any step"), missing["control"]),
-             "- " + _missing(answers.q2(e_vs, p, False, "one-step prediction error"), missing["prediction"]),
-             *(["- " + _missing(answers.q2(a_vs, p, False, ahead_what), missing["prediction"])] if ahead is not None else []),
-             "",
-             "### Success at any step, protocol ours (95 % CI over seeds and episodes)", "", _md(ours, [*cols, "n"]), "",
-             "### One-step held-out prediction error (95 % CI over seeds; one seed of one task: over its test episodes; one seed over several tasks: none)", "",
-             _md(err, cols), "",
-             "RMSE over the frame's moving dimensions, each in units of its training-split std, on the "
-             "trainer's test episodes (the references on the same ones); an object's orientation is scored "
-             "up to its quaternion's sign (q and -q are one rotation; lever-pull's frame flips its lever's).", "",
-             *([f"### Held-out frame error {tables.AHEAD_S:g} s ahead (the horizon closest to it at each Δt, `horizon_ms`; "
-                "95 % CI as above)", "", _md(ahead, [*cols[:3], "horizon_ms", *cols[3:]]), "",
-                "One step ahead, the references (hold, constant velocity) are near-exact at short Δt and every "
-                "latent model carries its readout's error; a quarter second ahead the frames have moved, which is "
-                "where a model's dynamics show (`tables/error_ahead.csv`).", ""] if ahead is not None else []),
-             f"## 3. {QUESTIONS['q3']}", "",
-             "- " + _missing(answers.q3(t["learning_curves"], p, b, "one_step_error", batch, False,
-                                        f"held-out one-step error at {ref:g} ms"), missing["curves"]),
-             "- " + _missing(answers.q3(t["learning_curves"], p, b, tables.HEADLINE, batch, True,
-                                        f"success at any step at {ref:g} ms"), missing["curves"]), "",
-             "Rests on `tables/learning_curves.csv` (figure `figures/learning_curves.png`; held-out losses per "
-             "update in `tables/validation.csv`).", "", "![learning curves](figures/learning_curves.png)", "", _md(t["learning_curves"], ["variant", "metric", "update", "value",
-                                                                                    "ci_low", "ci_high", "n_seeds"]), ""]
+    m = _metrics(profile, t)
+    q1 = {w: answers.q1(vs.get(b, pooled), p, b, ref, hib) for w, (vs, pooled, hib, _) in m.items()}
+    curves = t["learning_curves"]
+    q3 = {"one-step error": answers.q3(curves, p, b, "one_step_error", False),
+          "success": answers.q3(curves, p, b, tables.HEADLINE, True)}
+    batch = int(setup.arg(profile.train_args, "--batch-size", 256))
+    q2_line = answers.q2_answer(m, p)
+    lines = [f"# Study `{profile.name}`: does a time-aware world model hold up when the control period changes?", "",
+             "## At a glance", "", "![success against control period](figures/overview.png)", "",
+             "**The rules** (one per question, the same for success and for prediction error):", "",
+             f"1. {answers.RULES['q1'].format(ref=ref)}", f"2. {answers.RULES['q2']}", f"3. {answers.RULES['q3']}", "",
+             "**The answers** (the time-aware model is " + p + f", the baseline {b}; 95 % intervals):", "",
+             f"1. *{QUESTIONS['q1']}* " + _missing(answers.q1_answer(q1, p, b, ref), missing["control"]),
+             f"2. *{QUESTIONS['q2']}* " + _missing(q2_line, missing["control"]),
+             f"3. *{QUESTIONS['q3']}* " + _missing(answers.q3_answer(q3, p, b), missing["curves"]), "",
+             "**Setup**:", "", *setup.lines(profile), ""]
+    gap = sections.missing_line(missing, t["success"], profile)
+    lines += [gap, ""] if gap else []
+    lines += [WORDS, "", f"## 1. {QUESTIONS['q1']}", ""]
+    lines += ["- " + _missing(answers.q1_detail(q1[w], w, p, b, ref), missing[key]) for w, (*_, key) in m.items()]
+    lines += ["", *_coverage(t["success"], p), *_tables_q1(profile, m)]
+    lines += [f"## 2. {QUESTIONS['q2']}", ""]
+    lines += ["- " + _missing(answers.q2(vs, p, hib, w), missing[key]) for w, (vs, _, hib, key) in m.items()]
+    lines += ["", "All models, both steppings: ![success against control period](figures/success_vs_dt.png)", "",
+              "![error against control period](figures/error_vs_dt.png)", ""]
+    lines += [f"## 3. {QUESTIONS['q3']}", ""]
+    lines += ["- " + _missing(answers.q3_detail(v, f"{w} at {ref:g} ms", p, b, batch), missing["curves"])
+              for w, v in q3.items()]
+    lines += ["", sections.checkpoint_note(t, p, ref), "", "![learning curves](figures/learning_curves.png)", "",
+              "Every checkpoint's values: [learning_curves.csv](appendix/learning_curves.csv).", ""]
     lines += _paper_section(profile, t["paper"], missing["paper"])
+    lines += _protocol_section(profile, t.get("protocol_check"))
+    lines += _ablation_section(profile, t)
     lines += _time_consistency(profile, t, missing["time_consistency"])
-    lines += _selection_section(t.get("selection", pd.DataFrame()))
+    lines += _appendix(t, header)
     lines += _cells_section(t["cells"])
     return "\n".join(lines)
+
+
+def _tables_q1(profile: Profile, m: dict) -> list[str]:
+    baselines = [v.name for v in profile.variants if v.role == "baseline"]
+    shown = [profile.primary, *baselines]
+    (_, success, *_), (_, err, *_) = m["success"], m["one-step error"]
+    lines = [f"### Success at any step, our stepping ({SUCCESS_CI})", "",
+             sections.wide(success, [*shown, *REFS]), "",
+             f"### One-step prediction error on held-out episodes ({ERROR_CI})", "",
+             sections.wide(err, [*shown, *ERR_REFS]), "",
+             "RMSE over the frame's moving dimensions, each in units of its training-split std; an object's orientation "
+             "is scored up to its quaternion's sign. Every model and measure, with counts: "
+             "[success.csv](appendix/success.csv), [one_step_error.csv](appendix/one_step_error.csv), "
+             f"[error_ahead.csv](appendix/error_ahead.csv) (frame error {tables.AHEAD_S:g} s ahead).", ""]
+    return lines
+
+
+def _paper_section(profile: Profile, paper: pd.DataFrame, missing: list[str]) -> list[str]:
+    from evaluate.study.authors import SOURCE
+
+    ours = {m: dict(zip(g.paper_dt_ms, g.ours, strict=True)) for m, g in paper.dropna(subset=["ours"]).groupby("model")}
+    theirs = {m: dict(zip(g.paper_dt_ms, g.authors_our_tasks, strict=True))
+              for m, g in paper.dropna(subset=["authors_our_tasks"]).groupby("model")}
+    line = answers.paper_sentence(ours, theirs, profile.primary, profile.reference_baseline)
+    _, tasks = authors.reference(profile.tasks, tuple(paper.paper_dt_ms.unique()) if len(paper) else ())
+    return ["## Beside the authors' logs (the authors' stepping)", "",
+            f"Their logs ({SOURCE}): success at the last of 100 agent steps, 3 seeds × 10 episodes per task and paper "
+            "Δt, Meta-World v2 on MuJoCo 2.1, trained online. *authors, our tasks* is their mean over "
+            f"{', '.join(tasks) or 'none of our tasks'} (the row to compare with); *authors, their nine tasks* is the "
+            "paper's. *ours*: the same stepping (docs/design.md §7) on Meta-World v3 / MuJoCo 3.3, trained offline, "
+            "with the selected checkpoint; *last step* is their metric, *any step* ours. Compare trends across paper "
+            "Δt, not single values."
+            + (f" Their Euler row is their configuration's, so it stands beside {profile.authors} as well as beside "
+               f"{profile.primary}." if profile.authors in set(paper.get("model", ())) else ""), "",
+            "- " + _missing(line, missing), "", sections.paper_wide(paper), "",
+            "With intervals: [paper_comparison.csv](appendix/paper_comparison.csv).", ""]
+
+
+def _protocol_section(profile: Profile, check: pd.DataFrame | None) -> list[str]:
+    if check is None or check.empty:
+        return []
+    line = sections.protocol_sentence(check, profile)
+    return [f"## One control period ({profile.reference_dt_ms:g} ms), two steppings", "",
+            *([line, ""] if line else []),
+            check.rename(columns={"stepping": f"stepping, control period {profile.reference_dt_ms:g} ms"})
+            .round(3).to_markdown(index=False), ""]
+
+
+def _ablation_section(profile: Profile, t: dict[str, pd.DataFrame]) -> list[str]:
+    table = sections.ablation_table(profile, t["success"], t["one_step_error"])
+    if table.empty:
+        return []
+    return ["## The authors' configuration, one change at a time", "",
+            "Success at any step under our stepping and the one-step prediction error; 95 % intervals as above (these "
+            "variants train on fewer seeds; with one, only its episodes are resampled). — : not run yet.", "",
+            table.to_markdown(index=False), ""]
+
+
+def _time_consistency(profile: Profile, t: dict[str, pd.DataFrame], missing: list[str]) -> list[str]:
+    if not profile.time_consistency:
+        return []
+    lines = [f"## Time-consistency options ({profile.primary} discounts per second and learns the reward at the "
+             "window's end)", ""]
+    for variant in profile.time_consistency:
+        sub_s, sub_e, _ = _versus(t, variant)
+        found = [x for x in (answers.q2({profile.primary: sub_s}, variant, True, "success"),
+                             answers.q2({profile.primary: sub_e}, variant, False, "one-step error")) if x]
+        lines += [f"- {x}" for x in found] or [f"- {variant}: " + _missing(None, [n for n in missing if f"/{variant}/" in n])]
+    return lines + [""]
+
+
+def _appendix(t: dict[str, pd.DataFrame], header: str) -> list[str]:
+    sel = t.get("selection", pd.DataFrame())
+    return ["## Appendix", "", "### Controller checkpoints", "",
+            "Each run's closed loop (both steppings) plans with the checkpoint whose policy prior succeeded most often "
+            "on the validation seed (`python -m evaluate.closed_loop.select`; it runs the simulator, on seeds the "
+            "closed-loop tables do not use): [checkpoints.csv](appendix/checkpoints.csv) "
+            f"({int(sel.chosen.sum()) if len(sel) else 0} runs), every checkpoint scored: "
+            "[selection.csv](appendix/selection.csv).", "", "### Provenance", "", header, ""]
 
 
 def _versus(t: dict[str, pd.DataFrame], other: str) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame | None]:
@@ -131,6 +231,7 @@ def _versus(t: dict[str, pd.DataFrame], other: str) -> tuple[pd.DataFrame, pd.Da
             tables.best_mode(_against(t, "one_step_error", other), lower_is_better=True), ahead)
 
 
+
 def _against(t: dict[str, pd.DataFrame], key: str, other: str) -> pd.DataFrame:
     """The ``key`` table for comparing the primary with ``other``: over the strata both have
     (``key``_paired, tables.paired) where the study built it, else the pooled table."""
@@ -138,6 +239,7 @@ def _against(t: dict[str, pd.DataFrame], key: str, other: str) -> pd.DataFrame:
     if pt is None:
         return t[key]
     return pt[pt.against == other].drop(columns="against") if len(pt) else pt.drop(columns="against")
+
 
 
 def _coverage(success: pd.DataFrame, primary: str) -> list[str]:
@@ -151,50 +253,16 @@ def _coverage(success: pd.DataFrame, primary: str) -> list[str]:
     parts = ", ".join(f"{v} {int(n)}" for v, n in short.items())
     return [f"Partial rows: {primary}'s success covers {full} task(s), these fewer ({parts}). The tables below pool "
             "each row over its own tasks; every comparison sentence uses only the tasks and seeds both "
-            "models ran (`tables/success_paired.csv`, `tables/one_step_error_paired.csv`; the missing cells are "
-            "listed under Cells).", ""]
+            "models ran; what is missing is listed at the end.", ""]
 
-
-def _paper_section(profile: Profile, paper: pd.DataFrame, missing: list[str]) -> list[str]:
-    ours = {m: dict(zip(g.paper_dt_ms, g.ours, strict=True)) for m, g in paper.dropna(subset=["ours"]).groupby("model")}
-    theirs = {m: dict(zip(g.paper_dt_ms, g.authors, strict=True)) for m, g in paper.groupby("model")}
-    line = answers.paper_sentence(ours, theirs, profile.primary, profile.reference_baseline)
-    value_vars = ["authors", "ours", *(["ours_any_step"] if "ours_any_step" in paper else [])]
-    long = paper.melt(id_vars=["model", "paper_dt_ms"], value_vars=value_vars, var_name="source")
-    wide = long.pivot_table(index=["model", "source"], columns="paper_dt_ms", values="value", aggfunc="first",
-                            dropna=False).round(3)
-    wide.columns = [f"{c:g} ms" for c in wide.columns]
-    return ["## Beside the authors' logs (protocol `tawm-paper`)", "",
-            "Their numbers: mean success at the last of 100 agent steps over their 9 tasks, 10 episodes × 3 seeds "
-            "per task and Δt, unseeded random layouts, Meta-World v2 on MuJoCo 2.1, trained online. Ours: the "
-            "same stepping (docs/design.md §7) on Meta-World v3 / MuJoCo 3.3, trained offline, on this profile's "
-            f"{len(profile.tasks)} task(s) — so compare trends and rankings across Δt, not single cells. `ours` is "
-            "their metric (success at the last step); `ours_any_step` is the study's (the scripted expert's "
-            "last-step success is near 0 on lever-pull here: `closed_loop/tawm-paper/*/references`)."
-            + (f" Their Euler row is their configuration's, so it stands beside {profile.authors} (`--config "
-               "authors`, trained on the long-hold store) as well as beside our primary."
-               if profile.authors in set(paper.get("model", ())) else ""), "",
-            "- " + _missing(line, missing), "", wide.to_markdown() if len(wide) else "(no rows)", "",
-            "Per-cell intervals: `tables/paper_comparison.csv`.", ""]
-
-
-def _time_consistency(profile: Profile, t: dict[str, pd.DataFrame], missing: list[str]) -> list[str]:
-    lines = ["## Time-consistency options (the primary discounts per second and trains on the window's end reward)", ""]
-    for variant in profile.time_consistency:
-        sub_s, sub_e, sub_a = _versus(t, variant)
-        s = answers.q2({profile.primary: sub_s}, variant, True, "success")
-        e = answers.q2({profile.primary: sub_e}, variant, False, "one-step prediction error")
-        a = answers.q2({profile.primary: sub_a}, variant, False, f"frame error {tables.AHEAD_S:g} s ahead") \
-            if sub_a is not None else None
-        names = [m for m in missing if f"/{variant}/" in m]
-        found = [line for line in (s, e, a) if line is not None]
-        lines += [f"- {line}" for line in found] or [f"- {variant}: {_missing(None, names)}"]
-    return lines + [""]
 
 
 def _cells_section(cells: pd.DataFrame) -> list[str]:
     counts = cells.status.value_counts().to_dict() if len(cells) else {}
-    lines = ["## Cells", "", ", ".join(f"{k} {v}" for k, v in sorted(counts.items())) + ".", ""]
+    lines = ["### Computations (cells)", "",
+             "A *cell* is one command the study runs (a store, a training run, a prediction-error or closed-loop "
+             "evaluation, a checkpoint selection): " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
+             + "; every one with its arguments: [cells.csv](appendix/cells.csv).", ""]
     bad = cells[cells.status.isin(["failed", "skipped", "unavailable"])] if len(cells) else cells
     if len(bad):
         lines += [bad[["cell", "status", "error"]].to_markdown(index=False), ""]
@@ -204,18 +272,6 @@ def _cells_section(cells: pd.DataFrame) -> list[str]:
                   "continues)</summary>", "", *[f"- `{n}`" for n in idle.cell], "", "</details>", ""]
     return lines
 
-
-def _selection_section(selection: pd.DataFrame) -> list[str]:
-    if selection.empty:
-        return []
-    chosen = selection[selection.chosen]
-    return ["## Controller checkpoints", "",
-            "Each run's closed loop (protocol ours and tawm-paper) plans with the checkpoint whose policy prior "
-            "succeeded most often on the validation seeds (`python -m evaluate.closed_loop.select`; online "
-            "selection: it runs the simulator, on seeds the closed-loop tables do not use). The learning curves "
-            "score every checkpoint instead. Every checkpoint's validation success: `tables/selection.csv`.", "",
-            chosen[["variant", "task", "seed", "update", "success", "ci_low", "ci_high", "episodes"]]
-            .round(3).to_markdown(index=False), ""]
 
 
 def missing_cells(cells: list[Cell], status: dict[str, dict], profile: Profile) -> dict[str, list[str]]:
@@ -248,7 +304,8 @@ def build_tables(cells: list[Cell], status: dict[str, dict], profile: Profile) -
             "one_step_error_paired": tables.paired_error(err, profile.primary, others),
             "success_paired": tables.paired_success(episodes, profile.primary, others),
             "learning_curves": tables.learning_curves(pe, episodes, profile.reference_dt_ms),
-            "paper": paper_table(tables.success(episodes, "success_final"), profile, success)}
+            "paper": paper_table(tables.success(episodes, "success_final"), profile, success),
+            "protocol_check": sections.protocol_check(episodes, profile)}
 
 
 def write_report(out: Path, profile: Profile, cells: list[Cell], status: dict[str, dict], cfg, wall_s: float) -> dict:
@@ -265,6 +322,11 @@ def write_report(out: Path, profile: Profile, cells: list[Cell], status: dict[st
     figures.success_vs_dt(tables.best_mode(t["success"], False, ("protocol",)), t["paper"],
                           out / "figures" / "success_vs_dt.png")
     figures.learning_curves(t["learning_curves"], out / "figures" / "learning_curves.png")
+    figures.overview(tables.best_mode(t["success"], False, ("protocol",)), t["paper"], profile,
+                     out / "figures" / "overview.png")
+    (out / "appendix").mkdir(exist_ok=True)
+    for name, df in sections.appendix_tables(t).items():
+        df.to_csv(out / "appendix" / f"{name}.csv", index=False, float_format="%.6g")
     import platform
 
     import torch
@@ -308,13 +370,14 @@ def _span(finished: list[dict]) -> str:
 
 
 def publish(out: Path, target: Path) -> Path:
-    """Copy report.md to ``target``/results.md and its figures to ``target``/results/ (links rewritten),
-    e.g. ``--publish docs`` for the committed answer; the tables stay in the results folder."""
+    """Copy report.md to ``target``/results.md, its figures and linked CSVs to ``target``/results/
+    (links rewritten), e.g. ``--publish docs`` for the committed answer; the full tables stay in
+    the results folder."""
     images = target / "results"
     images.mkdir(parents=True, exist_ok=True)
-    for fig in (out / "figures").glob("*.png"):
-        shutil.copy2(fig, images / fig.name)
-    text = (out / "report.md").read_text().replace("](figures/", "](results/")
+    for f in [*(out / "figures").glob("*.png"), *(out / "appendix").glob("*.csv")]:
+        shutil.copy2(f, images / f.name)
+    text = (out / "report.md").read_text().replace("](figures/", "](results/").replace("](appendix/", "](results/")
     note = f"Generated by `python -m evaluate.study` into `{out}`; its tables are there, not here.\n\n"
     path = target / "results.md"
     path.write_text(text.replace("\n\n", "\n\n" + note, 1))

@@ -1,10 +1,9 @@
 """The study's tidy tables, gathered from its finished cells' own outputs and aggregated.
 
-Intervals (95 %): prediction error is averaged over tasks per training seed and the interval is
-Student's t over seeds (each seed's value already carries its episodes' sampling noise); with one
-seed and one task it is that cell's bootstrap over test episodes. Success is the mean over
-(task, training seed, evaluation seed) strata of each stratum's mean, with a percentile bootstrap
-that resamples episodes within strata (evaluate.closed_loop.report.stratified_mean_ci).
+Intervals (95 %), for success and prediction error alike: the hierarchical bootstrap of
+:mod:`evaluate.study.bootstrap` (tasks kept as strata; training seeds resampled, then each drawn
+seed's evaluation episodes). With one seed and one task an error's interval is that cell's own
+bootstrap over test episodes.
 """
 
 from __future__ import annotations
@@ -13,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 
+from evaluate.study import bootstrap
 from evaluate.study.cells import FINISHED, Cell
 
 KEY = ["variant", "role", "mode", "dt_ms"]
@@ -88,15 +87,6 @@ def selection_rows(cells: list[Cell], status: dict[str, dict]) -> pd.DataFrame:
 
 
 # -- aggregation ---------------------------------------------------------------------------------
-def t_interval(values: np.ndarray) -> tuple[float, float, float]:
-    values = np.asarray(values, float)
-    mean = float(values.mean())
-    if len(values) < 2:
-        return mean, float("nan"), float("nan")
-    half = float(stats.t.ppf(0.975, len(values) - 1) * values.std(ddof=1) / np.sqrt(len(values)))
-    return mean, mean - half, mean + half
-
-
 def one_step_error(pe: pd.DataFrame, final: bool = True) -> pd.DataFrame:
     """One-step (H = 1) frame RMSE over all groups, per cell: variant, mode, task, seed, dt, update."""
     if pe.empty:
@@ -145,13 +135,13 @@ def complete_seeds(g: pd.DataFrame) -> pd.DataFrame:
 
 
 def over_seeds(df: pd.DataFrame, by: list[str] = KEY) -> pd.DataFrame:
-    """Mean over tasks per seed, then mean and t-interval over seeds (see the module docstring),
+    """Mean over tasks of the mean over seeds, with the hierarchical interval (module docstring),
     over the :func:`complete_seeds` of each group."""
     rows = []
     for key, g in df.groupby(by, dropna=False, sort=True):
         g = complete_seeds(g)
         per_seed = g.groupby("seed").value.mean()
-        value, lo, hi = t_interval(per_seed.to_numpy())
+        value, lo, hi = bootstrap.error_ci(g)
         if len(per_seed) == 1 and len(g) == 1:  # one cell: its own interval over test episodes
             lo, hi = float(g.ci_low.iloc[0]), float(g.ci_high.iloc[0])
         rows.append({**dict(zip(by, key, strict=True)), "value": value, "ci_low": lo, "ci_high": hi,
@@ -168,10 +158,9 @@ metric, success at the last step, is near 0 for the scripted expert on lever-pul
 
 def success(episodes: pd.DataFrame, metric: str = HEADLINE, final: bool = True,
             by: tuple[str, ...] = ("protocol",)) -> pd.DataFrame:
-    """Mean ``metric`` of each (variant, mode, Δt, ...) over its strata, with its 95 % interval,
-    over the :func:`complete_seeds` of each group (so every task weighs the same)."""
-    from evaluate.closed_loop.report import stratified_mean_ci
-
+    """Mean ``metric`` of each (variant, mode, Δt, ...): over tasks of the mean over training seeds
+    of each seed's episodes (all its evaluation seeds), with the hierarchical interval, over the
+    :func:`complete_seeds` of each group (so every task weighs the same)."""
     cols = [*KEY, *by, "value", "ci_low", "ci_high", "n_seeds", "n_tasks", "n"]
     if episodes.empty:
         return pd.DataFrame(columns=cols)
@@ -181,8 +170,7 @@ def success(episodes: pd.DataFrame, metric: str = HEADLINE, final: bool = True,
     rows = []
     for key, g in ep.groupby([*KEY, *by], dropna=False, sort=True):
         g = complete_seeds(g)
-        strata = [s[metric].to_numpy(float) for _, s in g.groupby(["task", "seed", "eval_seed"])]
-        value, lo, hi = stratified_mean_ci(strata)
+        value, lo, hi = bootstrap.success_ci(g, metric)
         rows.append({**dict(zip([*KEY, *by], key, strict=True)), "value": value, "ci_low": lo, "ci_high": hi,
                      "n_seeds": g.seed.nunique(), "n_tasks": g.task.nunique(), "n": len(g)})
     return pd.DataFrame(rows, columns=cols)

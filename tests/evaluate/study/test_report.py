@@ -1,13 +1,15 @@
-"""The report's answer sentences are computed from its tables: synthetic tables in, and when a
-table changes the sentence changes with it; missing rows say which cells are missing."""
+"""The report's answers are computed from its tables by one rule per question: synthetic tables
+in, and when a table changes the sentence changes with it; missing rows say what is missing."""
 
 from __future__ import annotations
+
+import re
 
 import numpy as np
 import pandas as pd
 
 from evaluate.study import answers
-from evaluate.study.profiles import SMOKE
+from evaluate.study.profiles import DEFAULT, SMOKE
 from evaluate.study.report import paper_table, render
 
 DTS = (5.0, 25.0, 50.0)
@@ -20,14 +22,15 @@ def _rows(values: dict[str, dict[float, float]], half: float = 0.02, **extra) ->
     return pd.DataFrame(rows)
 
 
-def _tables(success: dict, error: dict, curves: pd.DataFrame | None = None, paper: dict | None = None) -> dict:
+def _tables(success: dict, error: dict, curves: pd.DataFrame | None = None, paper: dict | None = None,
+            profile=SMOKE) -> dict:
     ours = _rows(success, protocol="ours", n=90)
     paper_rows = _rows(paper or {}, protocol="tawm-paper", n=90)
     success_table = pd.concat([ours, paper_rows], ignore_index=True)
     return {"one_step_error": _rows(error), "success": success_table,
             "learning_curves": curves if curves is not None else pd.DataFrame(columns=["variant", "metric", "update", "value",
                                                                                        "ci_low", "ci_high", "n_seeds"]),
-            "paper": paper_table(success_table, SMOKE), "cells": pd.DataFrame(columns=["cell", "status", "error"])}
+            "paper": paper_table(success_table, profile), "cells": pd.DataFrame(columns=["cell", "status", "error"])}
 
 
 NONE_MISSING = {k: [] for k in ("control", "prediction", "curves", "paper", "time_consistency")}
@@ -41,38 +44,48 @@ def _lines(md: str, start: str) -> list[str]:
     return [ln for ln in md.splitlines() if ln.startswith(start)]
 
 
-def test_the_answers_follow_the_tables():
+def _answer(md: str, n: int) -> str:
+    return [ln for ln in _lines(md, f"{n}. *") if not ln.startswith(f"{n}. **")][0]
+
+
+def test_one_rule_decides_success_and_error_alike():
     md = render(SMOKE, _tables(FLAT, ERR), NONE_MISSING)
-    q1 = [ln for ln in md.splitlines() if ln.startswith("- Yes") or ln.startswith("- No")]
-    assert q1[0].startswith("- Yes (success at any step): at the baseline's 25 ms, tawm-euler has 0.8 [0.78, 0.82]")
-    assert "indistinguishable from it" in q1[0] and "never falls below its 25 ms interval" in q1[0]
-    assert q1[0].endswith("; against fixed-25ms there it is better at 50 ms, worse at none and indistinguishable at none.")
-    assert q1[1].startswith("- No (one-step prediction error)") and "worse than fixed-25ms at 50 ms" in q1[1]
-    q2 = _lines(md, "- By success at any step")[0]
-    assert "against fixed-25ms on 3 task(s) × 3 seed(s) it is better at 5, 50 ms, worse at none and indistinguishable at 25 ms" in q2
-    assert "against fixed-5ms on 3 task(s) × 3 seed(s) it is better at 25, 50 ms, worse at none and indistinguishable at 5 ms" in q2
+    # Success: indistinguishable at 25 ms, better at 50 ms: yes. Error: indistinguishable at 25 ms, worse at 50 ms: no.
+    assert "Yes by success; no by one-step error." in _answer(md, 1)
+    assert _lines(md, "- Yes by success: at 25 ms, tawm-euler 0.8 [0.78, 0.82] is indistinguishable from fixed-25ms")
+    assert "worse than it at 50 ms of the slower control periods (50 ms)" in _lines(md, "- No by one-step error")[0]
+    assert md.count(answers.RULES["q2"]) == 1 and md.count(answers.RULES["q1"].format(ref=25.0)) == 1
 
     # The same tables with the time-aware model collapsing at 50 ms: every sentence that rests on it changes.
     worse = {**FLAT, "tawm-euler": {5: .8, 25: .8, 50: .1}}
     md2 = render(SMOKE, _tables(worse, ERR), NONE_MISSING)
-    q1b = _lines(md2, "- No (success at any step)")[0]
-    assert "falls below its 25 ms interval at 50 ms (0.1 [0.08, 0.12] at 50 ms)" in q1b
-    assert "; against fixed-25ms there it is better at none, worse at 50 ms" in q1b  # degraded, and below the baseline
-    assert "against fixed-50ms on 3 task(s) × 3 seed(s) it is better at 5, 25 ms, worse at 50 ms" in _lines(md2, "- By success at any step")[0]
+    assert "No by every measure." in _answer(md2, 1)
+    assert "success 0.1 [0.08, 0.12] at 50 ms, below its own 25 ms interval" in _answer(md2, 1)
+    assert "against fixed-50ms better at 5, 25 ms, worse at 50 ms" in _lines(md2, "- By success")[0]
 
 
-def test_missing_rows_name_the_missing_cells():
+def test_falling_from_its_own_figure_is_reported_beside_the_verdict_not_in_it():
+    fell = {"tawm-euler": {5: .9, 25: .9, 50: .6}, "fixed-25ms": {5: .5, 25: .5, 50: .3}}
+    md = render(SMOKE, _tables(fell, ERR), NONE_MISSING)
+    line = _answer(md, 1)
+    assert line.split("* ")[1].startswith("Yes by success; no by one-step error.")
+    assert "Beside the verdict, its own figures: success 0.6 [0.58, 0.62] at 50 ms, below its own 25 ms interval" in line
+
+
+def test_missing_rows_name_what_is_missing():
     missing = {**NONE_MISSING, "control": ["closed_loop/ours/tawm-euler/lever-pull-v3/seed0"]}
     md = render(SMOKE, _tables({}, ERR), missing)
-    assert "- Not answered: cells closed_loop/ours/tawm-euler/lever-pull-v3/seed0 missing." in md
-    assert "Not answered: cells (none planned) missing." in md  # learning curves: no rows, none named
-    assert "- Yes (one-step prediction error)" not in md and "- No (one-step prediction error)" in md
+    assert "- Not answered: 1 computation(s) still missing (`closed_loop/ours/tawm-euler/lever-pull-v3/seed0`)." in md
+    assert "**Missing**" in md and "1 closed-loop computation(s)" in md
+    assert "Not answered: nothing planned." in md  # learning curves: no rows, none named
+    assert _lines(md, "- No by one-step error")
 
 
-def test_all_zero_success_is_called_uninformative():
+def test_all_zero_success_is_called_uninformative_and_the_answer_rests_on_the_errors():
     zero = {v: {dt: 0.0 for dt in DTS} for v in FLAT}
     md = render(SMOKE, _tables(zero, ERR), NONE_MISSING)
-    assert "Not answered by success at any step: tawm-euler and fixed-25ms both have success at any step 0" in md
+    assert "- Not answered by success: tawm-euler and fixed-25ms are 0 at every control period." in md
+    assert "* No. At 25 ms, tawm-euler against fixed-25ms: one-step error" in _answer(md, 1)
 
 
 def _curves(reach_p: int, reach_b: int) -> pd.DataFrame:
@@ -86,21 +99,53 @@ def _curves(reach_p: int, reach_b: int) -> pd.DataFrame:
 
 def test_question_three_follows_the_learning_curves():
     md = render(SMOKE, _tables(FLAT, ERR, _curves(1000, 2000)), NONE_MISSING)
-    line = _lines(md, "- No (held-out one-step error at 25 ms)")[0]
-    assert "tawm-euler gets there after 1000 updates (8,000 sequences), fixed-25ms after 2000 updates" in line
+    line = _lines(md, "- No by one-step error at 25 ms")[0]
+    assert "tawm-euler gets there after 1,000 updates, fixed-25ms after 2,000 updates (8 sequences per update)" in line
+    assert "* No:" in _answer(md, 3)
     md = render(SMOKE, _tables(FLAT, ERR, _curves(3000, 1000)), NONE_MISSING)
-    assert _lines(md, "- Yes (held-out one-step error at 25 ms)")
+    assert _lines(md, "- Yes by one-step error at 25 ms") and "* Yes:" in _answer(md, 3)
 
 
-def test_the_authors_table_sits_beside_ours_with_the_trend():
-    paper = {"tawm-euler": {1.0: .9, 2.5: .8, 5.0: .7}, "fixed-25ms": {1.0: .5, 2.5: .6, 5.0: .1},
-             "tawm-rk4-paper": {1.0: .1, 2.5: .2, 5.0: .3}}
+def test_the_selected_and_the_last_checkpoint_are_told_apart():
+    curves = pd.DataFrame([{"variant": "tawm-euler", "metric": "success_any", "update": u, "value": x, "ci_low": x - .1,
+                            "ci_high": x + .1, "n_seeds": 3} for u, x in ((1000, .5), (2000, .9), (3000, .7))])
+    md = render(SMOKE, _tables(FLAT, ERR, curves), NONE_MISSING)
+    assert ("tawm-euler's success at 25 ms reads 0.8 [0.78, 0.82] at its selected checkpoint (question 1) and "
+            "0.7 [0.6, 0.8] at the last checkpoint, update 3,000") in md
+
+
+def test_every_table_says_control_period_or_paper_dt_in_its_header():
+    paper = {"tawm-euler": {1.0: .9, 2.5: .8, 5.0: .7}}
     md = render(SMOKE, _tables(FLAT, ERR, paper=paper), NONE_MISSING)
-    line = _lines(md, "- Trends against the authors' logs")[0]
-    assert "tawm-euler above fixed-25ms at 3 of 3 paper Δt here, 3 of 3 in the authors' logs" in line
-    assert "tawm-rk4-paper: Spearman ρ = 1.00" in line  # .1/.2/.3 rise with the authors' .85/.97/.98
-    assert "tawm-euler: Spearman ρ = -1.00" in line  # .9/.8/.7 fall where the authors' .96/.97/1.0 rise
-    assert "Meta-World v2 on MuJoCo 2.1" in md and "compare trends and rankings" in md
+    lines = md.splitlines()
+    headers = [lines[i - 1] for i, ln in enumerate(lines) if re.match(r"^\|[:\-| ]+\|$", ln)]
+    assert len(headers) >= 3
+    for h in headers:
+        assert "control period" in h or "paper Δt" in h, h
+    assert "| 1 ms (10 ms) |" in md.replace("   ", " ").replace("  ", " ") or "1 ms (10 ms)" in md
+
+
+def test_the_authors_row_is_their_mean_over_our_tasks_beside_their_nine():
+    from evaluate.closed_loop.report import PAPER_REFERENCE
+    from evaluate.study import authors
+
+    t = paper_table(_tables(FLAT, ERR)["success"], DEFAULT)
+    euler = t[t.model == "tawm-euler"].set_index("paper_dt_ms")
+    logs = authors.logs()
+    mine = logs[(logs.model == "Euler") & logs.task.isin(DEFAULT.tasks)].groupby("paper_dt_ms").success.mean()
+    assert np.allclose(euler.authors_our_tasks, mine.loc[euler.index])
+    # Their nine-task Euler row is the paper's.
+    assert np.allclose(euler.authors_nine_tasks.round(2), list(PAPER_REFERENCE["authors: time-aware Euler"].values()))
+    assert not np.allclose(euler.authors_our_tasks, euler.authors_nine_tasks)
+    md = render(DEFAULT, {**_tables(FLAT, ERR, profile=DEFAULT), "paper": t}, NONE_MISSING)
+    assert "their mean over handle-pull-v3, lever-pull-v3, sweep-into-v3 (the row to compare with)" in md
+
+
+def test_a_trend_needs_four_distinct_values():
+    theirs = {1.0: .96, 2.5: .97, 5.0: 1.0, 10.0: .97, 20.0: .92, 30.0: .94, 50.0: .81}
+    one_success = {dt: (1 / 60 if dt == 5.0 else 0.0) for dt in theirs}
+    assert answers.trend(one_success, theirs).startswith("n/a (ours takes 2 distinct value(s) over 7 paper Δt")
+    assert answers.trend({dt: dt / 100 for dt in theirs}, theirs) == "Spearman ρ = -0.68 over 7 paper Δt"
 
 
 def test_compare_uses_interval_overlap():
@@ -115,9 +160,19 @@ def test_compare_uses_interval_overlap():
 def test_without_intervals_the_answer_is_cannot_tell():
     table = _rows({"tawm-euler": {25: 1.0, 50: 1.0}, "fixed-25ms": {25: 3.0, 50: 3.0}}).assign(
         ci_low=float("nan"), ci_high=float("nan"))
-    line = answers.q1(table, "tawm-euler", "fixed-25ms", 25.0, False, "error")
-    assert line.startswith("Cannot tell (error)") and line.endswith("with no intervals to compare.")
-    assert "with no interval to tell at 25, 50 ms" in answers.q2({"fixed-25ms": table}, "tawm-euler", False, "error")
+    v = answers.q1(table, "tawm-euler", "fixed-25ms", 25.0, False)
+    assert v["verdict"] == "untested" and answers.overall({"error": v}) is None
+    assert answers.q1_detail(v, "error", "tawm-euler", "fixed-25ms", 25.0).startswith("Cannot tell by error")
+    assert "untested at 25, 50 ms" in answers.q2({"fixed-25ms": table}, "tawm-euler", False, "error")
+
+
+def test_spans_of_control_periods_read_as_runs():
+    grid = [1.0, 2.5, 5.0, 10.0, 20.0]
+    assert answers.span([1.0, 2.5, 5.0], grid) == "1–5 ms"
+    assert answers.span([1.0, 5.0, 10.0], grid) == "1, 5, 10 ms"
+    assert answers.span([1.0, 5.0, 10.0, 20.0], grid) == "1, 5–20 ms"
+    assert answers.span(grid, grid) == "every period (1–20 ms)"
+    assert answers.span([], grid) == "none"
 
 
 def test_success_is_scored_at_any_step_and_the_authors_last_step_metric_sits_beside_their_logs():
@@ -130,30 +185,17 @@ def test_success_is_scored_at_any_step_and_the_authors_last_step_metric_sits_bes
     assert set(tables.success(episodes).value) == {1.0}
     t = paper_table(tables.success(episodes, "success_final"), SMOKE, tables.success(episodes))
     row = t[(t.model == "tawm-euler") & np.isclose(t.paper_dt_ms, 1.0)].iloc[0]
-    assert row.ours == 0.0 and row.ours_any_step == 1.0 and row.n == 4
-    md = render(SMOKE, {**_tables(FLAT, ERR), "paper": t}, NONE_MISSING)
-    paper_part = md[md.index("## Beside the authors' logs"):]
-    assert "ours_any_step" in paper_part and "their metric (success at the last step)" in paper_part
-
-
-def test_the_authors_configuration_stands_beside_their_euler_row_and_gets_its_own_trend():
-    from evaluate.study import tables
-
-    # Ours falls with Δt as theirs does (their Euler row dips at 20 ms): a positive rank correlation.
-    rates = {1.0: 0.9, 2.5: 0.8, 5.0: 1.0, 10.0: 0.7, 20.0: 0.2, 30.0: 0.3, 50.0: 0.1}
-    episodes = pd.DataFrame([{"variant": "tawm-authors", "role": "time-aware", "mode": "", "dt_ms": dt * 10,
-                              "paper_dt_ms": dt, "protocol": "tawm-paper", "task": "lever-pull-v3", "seed": 0,
-                              "eval_seed": 2, "success_any": float(i < 10 * r), "success_final": float(i < 10 * r),
-                              "final": True} for dt, r in rates.items() for i in range(10)])
-    t = paper_table(tables.success(episodes, "success_final"), SMOKE, tables.success(episodes))
-    mine = t[t.model == "tawm-authors"].set_index("paper_dt_ms")
-    assert mine.authors.to_dict() == {1: .96, 2.5: .97, 5: 1.0, 10: .97, 20: .92, 30: .94, 50: .81}
-    assert np.allclose(mine.ours.to_numpy(), list(rates.values()))
-    # The primary keeps its own rows beside the same logs, empty here.
-    assert t[t.model == "tawm-euler"].ours.isna().all() and len(t[t.model == "tawm-euler"]) == 7
+    assert row.ours == 0.0 and row.ours_any_step == 1.0 and row.n == 4 and row.control_period_ms == 10.0
     md = render(SMOKE, {**_tables(FLAT, ERR), "paper": t}, NONE_MISSING)
     part = md[md.index("## Beside the authors' logs"):]
-    assert "tawm-authors: Spearman ρ = 0.88 across 7 Δt" in part and "stands beside tawm-authors" in part
+    assert "ours, any step" in part and "ours, last step" in part and "*last step* is their metric" in part
+
+
+def test_no_internal_words_on_the_first_screen():
+    md = render(DEFAULT, _tables(FLAT, ERR, profile=DEFAULT), NONE_MISSING)
+    first = md[:md.index("## 1.")]
+    for word in ("strata", "protocol ours", "issue 1", " cells"):
+        assert word not in first, word
 
 
 def test_the_header_states_when_the_finished_cells_ran_over_every_invocation():
@@ -162,15 +204,6 @@ def test_the_header_states_when_the_finished_cells_ran_over_every_invocation():
     cells = [{"finished": "2026-12-16T20:00:00Z", "wall_s": 3600.0}, {"finished": "2026-12-16T21:30:00Z", "wall_s": 10.0}]
     assert _span(cells) == ", between 2026-12-16 19:00 and 2026-12-16 21:30 UTC (2.50 h wall)"
     assert _span([{"status": "reused"}]) == ""
-
-
-def test_rows_over_fewer_tasks_are_named():
-    short = {**FLAT}
-    t = _tables(short, ERR)
-    t["success"].loc[t["success"].variant == "fixed-50ms", "n_tasks"] = 2
-    md = render(SMOKE, t, NONE_MISSING)
-    assert "Partial rows: tawm-euler's success covers 3 task(s), these fewer (fixed-50ms 2)" in md
-    assert "Partial rows" not in render(SMOKE, _tables(FLAT, ERR), NONE_MISSING)
 
 
 def _episodes(success_by: dict[tuple[str, str], float], n: int = 10) -> pd.DataFrame:
@@ -195,8 +228,8 @@ def test_comparisons_use_only_the_tasks_both_models_ran():
     assert pair.set_index("variant").value.to_dict() == {"fixed-25ms": 0.9, "tawm-euler": 1.0}
     assert set(pair.n_tasks) == {1}
     t = {**_tables(FLAT, ERR), "success": pooled, "success_paired": pair}
-    line = _lines(render(SMOKE, t, NONE_MISSING), "- Yes (success at any step)")[0]
-    assert "tawm-euler has 1 [" in line and "against fixed-25ms's 0.9 [" in line and "on 1 task(s) × 1 seed(s)" in line
+    line = _lines(render(SMOKE, t, NONE_MISSING), "- Yes by success")[0]
+    assert "tawm-euler 1 [" in line and "fixed-25ms 0.9 [" in line
 
     err = pd.DataFrame([{"variant": v, "role": "x", "mode": "own", "dt_ms": 25.0, "task": task, "seed": seed,
                          "update": 1, "value": x, "ci_low": np.nan, "ci_high": np.nan}
@@ -239,9 +272,8 @@ def test_the_error_a_quarter_second_ahead_reads_every_model_at_one_shared_horizo
     t = {**_tables(FLAT, ERR), "error_ahead": _rows({"tawm-euler": {5: 1.0, 25: 1.0, 50: 1.0},
                                                      "fixed-25ms": {5: 3.0, 25: 2.0, 50: 3.0}}, horizon_ms=250.0)}
     md = render(SMOKE, t, NONE_MISSING)
-    assert _lines(md, "- Yes (frame error 0.25 s ahead)")[0].count("better than it") == 1
-    assert "against fixed-25ms on 3 task(s) × 3 seed(s) it is better at 5, 25, 50 ms" in _lines(md, "- By frame error 0.25 s ahead")[0]
-    assert "### Held-out frame error 0.25 s ahead" in md
+    assert "is better than fixed-25ms" in _lines(md, "- Yes by error 0.25 s ahead")[0]
+    assert "against fixed-25ms better at every period (5–50 ms)" in _lines(md, "- By error 0.25 s ahead")[0]
 
 
 def test_a_seed_that_covers_fewer_tasks_is_left_out_of_the_interval():
@@ -256,7 +288,8 @@ def test_a_seed_that_covers_fewer_tasks_is_left_out_of_the_interval():
     assert out.n_seeds == 2 and np.isclose(out.value, 0.305) and out.ci_low < out.value < out.ci_high
     # Seed 1 on task a only (a partial study): its 0.11 is not a seed's draw of the three-task mean.
     out = tables.over_seeds(pd.DataFrame(full[:4])).iloc[0]
-    assert out.n_seeds == 1 and np.isclose(out.value, 0.3) and np.isnan(out.ci_low) and out.n_tasks == 3
+    assert out.n_seeds == 1 and np.isclose(out.value, 0.3) and out.n_tasks == 3
+    assert out.ci_high - out.ci_low < 0.05  # one seed: only its own test episodes' noise
 
 
 def test_success_pools_only_the_seeds_that_cover_every_task():
@@ -285,9 +318,17 @@ def test_a_fixed_model_at_a_tie_between_its_modes_is_shown_direct_whatever_the_r
         assert best.loc[25.0, "mode"] == "direct" and best.loc[50.0, "mode"] == "adjusted"
 
 
-def test_a_trend_resting_on_ties_says_how_few_values_ours_takes():
-    theirs = {1.0: .96, 2.5: .97, 5.0: 1.0, 10.0: .97, 20.0: .92, 30.0: .94, 50.0: .81}
-    one_success = {dt: (1 / 60 if dt == 5.0 else 0.0) for dt in theirs}
-    line = answers.trend(one_success, theirs)
-    assert line.startswith("Spearman ρ = 0.62 across 7 Δt") and line.endswith("ours taking only 2 distinct values")
-    assert answers.trend({dt: dt / 100 for dt in theirs}, theirs) == "Spearman ρ = -0.68 across 7 Δt"  # no ties: nothing added
+
+
+def test_publish_copies_the_report_its_figures_and_its_linked_tables(tmp_path):
+    from evaluate.study.report import publish
+
+    out = tmp_path / "out"
+    (out / "figures").mkdir(parents=True)
+    (out / "appendix").mkdir()
+    (out / "figures" / "overview.png").write_bytes(b"png")
+    (out / "appendix" / "checkpoints.csv").write_text("a\n1\n")
+    (out / "report.md").write_text("# T\n\nx\n\n![f](figures/overview.png) [c](appendix/checkpoints.csv)\n")
+    text = publish(out, tmp_path / "docs").read_text()
+    assert "](results/overview.png)" in text and "](results/checkpoints.csv)" in text and "](appendix/" not in text
+    assert sorted(p.name for p in (tmp_path / "docs" / "results").iterdir()) == ["checkpoints.csv", "overview.png"]

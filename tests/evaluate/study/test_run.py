@@ -179,8 +179,10 @@ def test_publish_copies_the_report_and_its_figures(study, tmp_path):
     path = publish(cfg.out_path(), tmp_path / "docs")
     text = path.read_text()
     assert path.name == "results.md" and "](results/success_vs_dt.png)" in text and "](figures/" not in text
-    assert sorted(p.name for p in (tmp_path / "docs" / "results").iterdir()) == \
-        ["error_vs_dt.png", "learning_curves.png", "success_vs_dt.png"]
+    published = {p.name for p in (tmp_path / "docs" / "results").iterdir()}
+    assert {p for p in published if p.endswith(".png")} == \
+        {"error_vs_dt.png", "learning_curves.png", "overview.png", "success_vs_dt.png"}
+    assert {"checkpoints.csv", "success.csv", "cells.csv"} <= published and "](appendix/" not in text
     assert "Machine: " in text and "Commit " in text
 
 

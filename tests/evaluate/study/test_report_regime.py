@@ -1,0 +1,102 @@
+"""The report of the paper-regime profile (control periods 10-500 ms, ablations of the authors'
+configuration), rendered from synthetic, partial tables: what is there is shown, what is not is
+said to be missing."""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from evaluate.study import sections, setup
+from evaluate.study.profiles import DEFAULT, PAPER_REGIME
+from evaluate.study.report import paper_table, render
+
+PERIODS = (10.0, 25.0, 50.0, 100.0, 200.0, 300.0, 500.0)
+
+
+def _rows(values: dict[str, dict[float, float]], half: float = 0.05, **extra) -> pd.DataFrame:
+    return pd.DataFrame([{"variant": v, "role": "baseline" if v.startswith("fixed") else "time-aware", "mode": "own",
+                          "dt_ms": dt, "value": x, "ci_low": x - half, "ci_high": x + half, "n_seeds": 1, "n_tasks": 3,
+                          **extra} for v, by_dt in values.items() for dt, x in by_dt.items()])
+
+
+SUCCESS = {"tawm-euler": {d: 0.8 for d in PERIODS}, "fixed-25ms": {d: 0.8 if d <= 25 else 0.3 for d in PERIODS},
+           "tawm-authors-code": {25.0: 0.1, 100.0: 0.2, 200.0: 0.3, 500.0: 0.4},
+           "tawm-authors-code-bc": {25.0: 0.6}}  # partial: one period so far
+ERROR = {"tawm-euler": {d: 0.05 for d in PERIODS}, "fixed-25ms": {d: 0.1 for d in PERIODS},
+         "tawm-authors-code": {25.0: 0.2}}
+
+
+def _tables() -> dict:
+    success = _rows(SUCCESS, protocol="ours", n=40)
+    return {"success": success, "one_step_error": _rows(ERROR), "paper": paper_table(success, PAPER_REGIME),
+            "learning_curves": pd.DataFrame(columns=["variant", "metric", "update", "value", "ci_low", "ci_high"]),
+            "cells": pd.DataFrame({"cell": ["train/tawm-euler-authors-dynamics/lever-pull-v3/seed0"],
+                                   "status": ["not run"], "error": [""]})}
+
+
+MISSING = {"control": ["closed_loop/ours/lever-pull-v3/fixed-100ms-seed0"], "prediction": [], "curves": [],
+           "paper": [], "time_consistency": []}
+
+
+def test_the_ablation_table_has_one_row_per_variant_and_says_what_differs():
+    t = _tables()
+    table = sections.ablation_table(PAPER_REGIME, t["success"], t["one_step_error"]).set_index("variant")
+    assert list(table.index) == [v.name for v in setup.ablations(PAPER_REGIME)]
+    assert len(table) == 6 and "tawm-euler-tdmpc2-planner" in table.index
+    assert table.loc["tawm-authors-code", "success, control period 500 ms"] == "0.4 [0.35, 0.45]"
+    assert table.loc["tawm-authors-code-bc", "success, control period 25 ms"] == "0.6 [0.55, 0.65]"
+    assert table.loc["tawm-authors-code-bc", "success, control period 100 ms"] == "—"  # not there yet
+    differs = table["differs from tawm-authors-code"]
+    # Behaviour cloning back, and (as the profile has it) our planner rather than TD-MPC2's: both are said.
+    assert differs["tawm-authors-code-bc"].startswith("training without `--learner.bc-coef 0`; planner: MPPI, 2 iterations")
+    assert "`--dt.curriculum-updates 200 400`" in differs["tawm-euler-authors-dynamics"]
+    assert "trained on the long-holds store" in differs["tawm-authors-code-long-holds"]
+    assert differs["tawm-authors-code-our-planner"].startswith("plans with tawm-authors-code's trained model; planner: "
+                                                               "MPPI, 2 iterations × 128 samples")
+    # The same model as tawm-authors-code: its one-step error is that model's.
+    assert table.loc["tawm-authors-code-our-planner", "one-step error, control period 25 ms"] == "0.2 [0.15, 0.25]"
+    assert setup.ablations(DEFAULT) == []
+
+
+def test_a_partial_paper_regime_report_renders_and_says_what_is_missing():
+    md = render(PAPER_REGIME, _tables(), MISSING)
+    assert "## The authors' configuration, one change at a time" in md
+    assert "**Missing**" in md and "1 closed-loop computation(s)" in md
+    assert "no closed-loop results yet for fixed-100ms, fixed-25ms-own-store" in md
+    # Q1's default rate is still the baseline's 25 ms; the slower rates are 50-500 ms.
+    assert "- Yes by success: at 25 ms, tawm-euler 0.8 [0.75, 0.85] is indistinguishable from fixed-25ms" in md
+    assert "worse at none of the slower control periods (50, 100, 200, 300, 500 ms)" in md
+    assert "against fixed-25ms better by success at 50–500 ms" in md
+    assert "## Time-consistency options" not in md  # the profile has none
+    assert "RK4" not in md.split("## Beside the authors' logs")[1].split("##")[0].replace("rk4", "")
+
+
+def test_the_setup_is_read_from_the_profile():
+    lines = "\n".join(setup.lines(PAPER_REGIME))
+    assert "MPPI, 2 iterations × 128 samples, 16 elites, 8 samples from the policy prior, prior coefficient 300" in lines
+    assert "behaviour-cloning weight 100" in lines and "validation seed 1" in lines
+    assert "max(100 decisions, 2.5s)" in lines
+    assert "10ms, 25ms, 50ms, 100ms, 200ms, 300ms, 500ms" in lines
+
+
+def _ep(variant: str, protocol: str, rate: float, tts: float, checkpoint: str = "c0", n: int = 10) -> list[dict]:
+    return [{"variant": variant, "role": "x", "mode": "time-aware" if variant.startswith("tawm") else "",
+             "task": "handle-pull-v3", "protocol": protocol, "dt_ms": 25.0,
+             "paper_dt_ms": 2.5 if protocol == "tawm-paper" else float("nan"), "seed": 0, "eval_seed": 2,
+             "success_any": float(i < rate * n), "success_final": float(i < rate * n),
+             "time_to_success_s": tts if i < rate * n else float("nan"), "sim_s": 2.5, "checkpoint": checkpoint,
+             "final": True} for i in range(n)]
+
+
+def test_two_steppings_at_one_control_period_are_told_apart_by_the_numbers():
+    episodes = pd.DataFrame(_ep("tawm-euler", "ours", 0.9, 1.0) + _ep("tawm-euler", "tawm-paper", 0.3, 1.9)
+                            + _ep("expert", "ours", 1.0, 0.45, "") + _ep("expert", "tawm-paper", 1.0, 1.15, ""))
+    check = sections.protocol_check(episodes, DEFAULT)
+    assert len(check) == 4 and check.same_checkpoints.all()
+    line = sections.protocol_sentence(check, DEFAULT)
+    assert line.startswith("On handle-pull-v3, tawm-euler's success at a 25 ms control period is 0.90 under our "
+                           "stepping and 0.30 under the authors' (paper Δt 2.5 ms). Not the metric: at the last step "
+                           "they are 0.90 and 0.30.")
+    assert "1.00 s against 1.90 s" in line and "even the scripted expert needs 0.45 s against 1.15 s" in line
+    other = pd.DataFrame(_ep("tawm-euler", "ours", 0.9, 1.0) + _ep("tawm-euler", "tawm-paper", 0.3, 1.9, "c1"))
+    assert "the checkpoints differ" in sections.protocol_sentence(sections.protocol_check(other, DEFAULT), DEFAULT)
