@@ -1,5 +1,7 @@
 """A study's record: the finished cells' markers and the light outputs the report reads (tables,
-metrics, selections), without checkpoints, stores or figures, so it is small enough to commit.
+metrics, selections), without checkpoints, stores or figures, so it is small enough to commit:
+``record.json`` names every cell and what it kept and left out; the markers and kept files are
+packed into one deterministic ``.tar.xz`` per part (``cells``, and each top folder of the results).
 
 ``--publish DIR`` writes it to ``DIR/results/record``; ``--restore`` puts it back into a results
 folder, so a fresh clone's study continues the committed one instead of starting from nothing.
@@ -10,9 +12,11 @@ same arguments) only when a cell still to run needs its outputs (:func:`revive`)
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import shutil
+import tarfile
 from pathlib import Path
 
 from evaluate.study.cells import FINISHED, STUDY_VERSION, Cell, marker_file
@@ -24,6 +28,35 @@ KEEP = ("*.parquet", "metrics.csv", "selection.csv", "config.json", "provenance.
 Left out: checkpoints (the select cell's link among them), stores, figures, csv copies of the
 parquet tables, per-episode files."""
 MANIFEST = "record.json"
+
+
+def _pack(target: Path, entries: dict[str, bytes]) -> None:
+    """``entries`` (name -> bytes) as one ``<part>.tar.xz`` per first path component: sorted, with
+    zeroed times and owners, so the same record packs to the same bytes."""
+    parts: dict[str, list[str]] = {}
+    for name in sorted(entries):
+        parts.setdefault(name.split("/", 1)[0] if name.startswith("cells/") else name.split("/", 2)[1], []).append(name)
+    for part, names in parts.items():
+        with tarfile.open(target / f"{part}.tar.xz", "w:xz", format=tarfile.USTAR_FORMAT) as tar:
+            for name in names:
+                info = tarfile.TarInfo(name)
+                info.size, info.mode, info.mtime = len(entries[name]), 0o644, 0
+                tar.addfile(info, io.BytesIO(entries[name]))
+
+
+def _unpack(record: Path) -> dict[str, bytes]:
+    """Every packed entry of a record (name -> bytes); a record written before packing keeps its
+    ``cells/`` and ``files/`` folders, which are read as they are."""
+    out: dict[str, bytes] = {}
+    for archive in sorted(record.glob("*.tar.xz")):
+        with tarfile.open(archive, "r:xz") as tar:
+            for member in tar.getmembers():
+                out[member.name] = tar.extractfile(member).read()
+    for folder in ("cells", "files"):
+        for f in (record / folder).rglob("*") if (record / folder).is_dir() else ():
+            if f.is_file():
+                out.setdefault(f.relative_to(record).as_posix(), f.read_bytes())
+    return out
 
 
 def _kept(path: Path) -> bool:
@@ -50,9 +83,10 @@ def write_record(out: Path, data: Path, profile: Profile, cells: list[Cell], sta
     files (paths relative to ``out``) and ``record.json`` naming what each cell left out."""
     if target.exists():
         shutil.rmtree(target)
-    (target / "cells").mkdir(parents=True)
+    target.mkdir(parents=True)
     manifest = {"study_version": STUDY_VERSION, "profile": profile.name, "out": str(out), "data": str(data),
                 "cells": {}}
+    entries: dict[str, bytes] = {}
     for c in cells:
         if status[c.name]["status"] not in FINISHED:
             continue
@@ -61,7 +95,7 @@ def write_record(out: Path, data: Path, profile: Profile, cells: list[Cell], sta
         left = marker.pop("left_out", [])
         for key in ("log", "kept", "restored_from"):  # the log: long, and not read by the report
             marker.pop(key, None)
-        (target / "cells" / c.marker).write_text(json.dumps(marker, indent=1) + "\n")
+        entries[f"cells/{c.marker}"] = (json.dumps(marker, indent=1) + "\n").encode()
         kept = []
         for f in _outputs(c):
             rel = _relative(f, out)
@@ -70,10 +104,10 @@ def write_record(out: Path, data: Path, profile: Profile, cells: list[Cell], sta
                     left.append(str(f))
                 continue
             if f.exists():
-                (target / "files" / rel).parent.mkdir(parents=True, exist_ok=True)
-                shutil.copy2(f, target / "files" / rel)
+                entries[f"files/{rel.as_posix()}"] = f.read_bytes()
                 kept.append(str(rel))
         manifest["cells"][c.name] = {"digest": c.digest, "kept": kept, "left_out": left}
+    _pack(target, entries)
     (target / MANIFEST).write_text(json.dumps(manifest, indent=1) + "\n")
     return target
 
@@ -100,10 +134,10 @@ def read_record(record: Path, out: Path, data: Path, profile: Profile) -> dict[s
     if (manifest["out"], manifest["data"]) != (str(out), str(data)):
         raise UserError(f"--restore {record}: its cells name --out {manifest['out']} --data {manifest['data']} "
                         "in their arguments: pass those to continue it")
-    markers = {}
+    markers, packed = {}, _unpack(record)
     for name, entry in manifest["cells"].items():
         if not (out / "cells" / marker_file(name)).exists():
-            markers[name] = {**json.loads((record / "cells" / marker_file(name)).read_text()), "restored_from": str(record),
+            markers[name] = {**json.loads(packed[f"cells/{marker_file(name)}"]), "restored_from": str(record),
                              "left_out": entry["left_out"], "kept": entry["kept"]}
     return markers
 
@@ -111,10 +145,11 @@ def read_record(record: Path, out: Path, data: Path, profile: Profile) -> dict[s
 def restore(record: Path, out: Path, markers: dict[str, dict]) -> None:
     """Write ``read_record``'s markers and their kept files into ``out``."""
     (out / "cells").mkdir(parents=True, exist_ok=True)
+    packed = _unpack(record) if markers else {}
     for name, marker in markers.items():
         for rel in marker["kept"]:
             (out / rel).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(record / "files" / rel, out / rel)
+            (out / rel).write_bytes(packed[f"files/{Path(rel).as_posix()}"])
         (out / "cells" / marker_file(name)).write_text(json.dumps(marker, indent=1) + "\n")
 
 

@@ -16,6 +16,7 @@ from evaluate.study import runner
 from evaluate.study.cells import marker_file, plan
 from evaluate.study.config import StudyConfig
 from evaluate.study.profiles import DEFAULT, SMOKE
+from evaluate.study.record import _unpack, write_record
 from tawm_data.common.errors import UserError
 
 NEEDED = "closed_loop/ours/tawm-euler/lever-pull-v3/seed0"
@@ -60,9 +61,15 @@ def test_the_record_has_every_finished_cell_and_no_checkpoint_or_store(published
     record = res["record"]
     manifest = json.loads((record / "record.json").read_text())
     assert set(manifest["cells"]) == set(res["status"])
-    files = [p for p in record.rglob("*") if p.is_file()]
-    assert not [p for p in files if p.suffix == ".pt" or ".zarr" in str(p)]
-    assert (record / "files" / "runs" / "tawm-euler-lever-pull-v3-seed0" / "metrics.csv").exists()
+    packed = _unpack(record)
+    assert not [n for n in packed if n.endswith(".pt") or ".zarr" in n]
+    assert "files/runs/tawm-euler-lever-pull-v3-seed0/metrics.csv" in packed
+    assert {p.name for p in record.iterdir()} == {"record.json", "cells.tar.xz", *(f"{d}.tar.xz" for d in
+                                                  {n.split("/")[1] for n in packed if n.startswith("files/")})}
+    again = record.with_name("again")
+    write_record(cfg.out_path(), cfg.data_path(), _profile(), plan(_profile(), cfg.out_path(), cfg.data_path()),
+                 res["status"], again)
+    assert all((record / p.name).read_bytes() == p.read_bytes() for p in again.iterdir())  # the same bytes
     train = manifest["cells"]["train/tawm-euler/lever-pull-v3/seed0"]
     assert any(p.endswith(".pt") for p in train["left_out"]) and "config.json" in " ".join(train["kept"])
     assert manifest["cells"]["collect/lever-pull-v3"]["left_out"] == [str(cfg.data_path() / "lever-pull-v3.zarr")]
@@ -137,8 +144,9 @@ def test_the_committed_record_is_the_default_profiles():
     planned = {c.name: c.digest for c in plan(DEFAULT, Path(manifest["out"]), Path(manifest["data"]))}
     assert manifest["profile"] == "default" and manifest["cells"]
     assert {n: e["digest"] for n, e in manifest["cells"].items()} == {n: planned.get(n) for n in manifest["cells"]}
+    packed = _unpack(record.parent)
     for name in manifest["cells"]:
-        assert (record.parent / "cells" / marker_file(name)).exists()
+        assert f"cells/{marker_file(name)}" in packed
 
 
 def test_a_revived_cell_runs_where_the_first_cell_that_needs_it_would():
