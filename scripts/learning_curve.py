@@ -15,7 +15,7 @@ from pathlib import Path
 import pandas as pd
 import tyro
 
-from tawm_data.errors import UserError, cli_main
+from tawm_data.common.errors import UserError, cli_main
 from tawm_models.checkpoint import load_checkpoint
 
 
@@ -25,7 +25,7 @@ class CurveConfig:
 
     runs: tyro.conf.Positional[list[Path]]
     """Run folders of python -m tawm_models.train."""
-    metrics: list[str] = field(default_factory=lambda: ["model_loss", "consistency_rel", "reward_r2"])
+    metrics: list[str] = field(default_factory=lambda: ["model_loss", "consistency_vs_spread", "reward_r2"])
     """Validation metrics to show."""
 
 

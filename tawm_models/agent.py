@@ -12,8 +12,8 @@ import math
 import torch
 from torch import nn
 
-from tawm_data.errors import UserError
-from tawm_data.resample import FRAME_DIM, STATIC_STD
+from tawm_data.common.errors import UserError
+from tawm_data.resampling.resample import FRAME_DIM, STATIC_STD
 from tawm_models.config import LearnerConfig, ModelConfig
 from tawm_models.entropy import ENTROPY
 from tawm_models.world_model import WorldModel
@@ -46,7 +46,8 @@ def _adam(params, lr: float, device: torch.device, **kw) -> torch.optim.Adam:
 class TDMPC2Learner:
     """A world model and its optimisers: ``update(batch)`` trains, ``evaluate(batch)`` only scores.
 
-    A batch: obs (H+1, B, obs_dim), action (H, B, A), reward (H, B), dt (B,) seconds.
+    A batch (``tawm_data.resampling.resample.Batch``): obs (H+1, B, obs_dim), action (H, B, A),
+    reward (H, B), dt (B,) seconds.
     """
 
     selection_metric = "model_loss"
@@ -113,7 +114,7 @@ class TDMPC2Learner:
         if self.cfg.reward == "end":
             return batch.reward
         if getattr(batch, "reward_integral", None) is None:
-            raise UserError("--learner.reward integrated needs batches with reward_integral (tawm_data.resample.Batch)")
+            raise UserError("--learner.reward integrated needs batches with reward_integral (tawm_data.resampling.resample.Batch)")
         return batch.reward_integral / self.cfg.dt_ref
 
     def _discount(self, dt: torch.Tensor) -> float | torch.Tensor:
@@ -258,13 +259,17 @@ class TDMPC2Learner:
         return out
 
     def _scores(self, losses: dict, reward: torch.Tensor) -> dict[str, float]:
-        """Collapse-proof scores: consistency error relative to the targets' spread, and the reward R²."""
+        """Collapse-proof scores: consistency error vs the targets' spread and vs each step's own
+        change (1 = no better than the mean / standing still), and the reward R²."""
         target, pred = losses["_next_z"], losses["_zs"][1:]
+        error = (pred - target).square().mean()
         spread = (target - target.mean(dim=1, keepdim=True)).square().mean()
-        rel = (pred - target).square().mean() / spread.clamp_min(1e-12)
+        before = torch.cat([losses["_zs"][:1], target[:-1]])  # the encoded latent each step starts from
+        change = (target - before).square().mean()
         r_hat = self.model.two_hot.decode(losses["_reward_logits"])
         r2 = 1.0 - (r_hat - reward).square().mean() / (reward - reward.mean()).square().mean().clamp_min(1e-12)
-        return {"consistency_rel": float(rel), "reward_r2": float(r2)}
+        return {"consistency_vs_spread": float(error / spread.clamp_min(1e-12)),
+                "consistency_vs_step": float(error / change.clamp_min(1e-12)), "reward_r2": float(r2)}
 
     def state_dict(self) -> dict:
         """With --learner.pi-ema the prior is the average; ``pi_online`` the weights training continues."""

@@ -12,7 +12,7 @@ from typing import Protocol
 
 import torch
 
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 
 
 @dataclass(frozen=True)

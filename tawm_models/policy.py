@@ -1,6 +1,6 @@
 """Acting with a trained checkpoint's policy prior, e.g. to record a half-trained agent's data.
 
-:class:`CheckpointPolicy` has the recorder's policy interface (tawm_data.policies), so
+:class:`CheckpointPolicy` has the recorder's policy interface (tawm_data.recording.policies), so
 ``--policy checkpoint:PATH`` can construct it; MPPI planning is :mod:`tawm_models.planner`.
 """
 

@@ -21,10 +21,10 @@ from evaluate.common.grids import parse_grid
 from evaluate.common.metrics import frame_scale, nearer_sign, rmse_with_ci, squared_errors
 from evaluate.common.outputs import write_provenance, write_table
 from evaluate.prediction_error.references import REFERENCES, Predictor, sequence_rows
-from tawm_data.errors import UserError, cli_main
-from tawm_data.paths import check_writable
-from tawm_data.resample import Dataset
-from tawm_data.units import format_ms, parse_time
+from tawm_data.common.errors import UserError, cli_main
+from tawm_data.common.paths import check_writable
+from tawm_data.common.units import format_ms, parse_time
+from tawm_data.resampling.resample import Dataset
 from tawm_models.config import TrainConfig
 
 COLUMNS = ["model", "kind", "mode", "task", "dt_ms", "horizon", "horizon_ms", "metric", "group", "value", "ci_low",
@@ -71,6 +71,8 @@ class PredictionErrorConfig:
     """The adjusted mode's count: round (docs/decisions.md) or ceil (the authors' planner)."""
     quaternion_error: Literal["up-to-sign", "signed"] = "up-to-sign"
     """Object quaternions scored up to sign (q and -q are one rotation; docs/decisions.md) or signed."""
+    offset_removed: bool = False
+    """Also score frames with each dimension's mean error over the scored sequences removed."""
     seed: int = 0
     """Seed of the sequence sampling and the bootstrap."""
     allow_other_store: bool = False
@@ -105,7 +107,7 @@ def _row(base: dict, horizon: int, metric: str, group: str, se: np.ndarray, epis
 
 def score(pred: Predictor, ds: Dataset, start: np.ndarray, k: int, horizon: int, scale: np.ndarray,
           seed: int, mode: str = "", note: str = "", horizons: set[int] | None = None,
-          quaternion_error: str = "up-to-sign") -> list[dict]:
+          quaternion_error: str = "up-to-sign", offset_removed: bool = False) -> list[dict]:
     """Tidy rows for one predictor at one Δt, at ``horizons`` (default: every step 0..horizon)."""
     roll = pred.rollout(ds, start, k, horizon)
     rows_idx = sequence_rows(start, k, horizon)
@@ -125,6 +127,9 @@ def score(pred: Predictor, ds: Dataset, start: np.ndarray, k: int, horizon: int,
                 t = nearer_sign(p, t, scale)
             for group, se in squared_errors(p, t, scale).items():
                 out.append(_row(base, m, metric, group, se, episode, seed))
+            if offset_removed and metric == "frame_rmse":  # a shifted latent's readout errs by one offset
+                for group, se in squared_errors(p - (p - t).mean(axis=0, keepdims=True), t, scale).items():
+                    out.append(_row(base, m, "frame_rmse_offset_removed", group, se, episode, seed))
         if m == 0:
             continue
         if roll.reward is not None:
@@ -232,13 +237,13 @@ def evaluate(cfg: PredictionErrorConfig) -> pd.DataFrame:
                             f"{', '.join(m.name for m in need)} needs before it: drop {format_ms(dt)} from --dt-grid")
         for pred in refs:
             rows += score(pred, ds, start, k, horizon, scale, cfg.seed, horizons=keep,
-                          quaternion_error=cfg.quaternion_error)
+                          quaternion_error=cfg.quaternion_error, offset_removed=cfg.offset_removed)
         for model in models:
             for mode, note in model.modes(k):
                 model.mode = mode
                 rows += score(model, ds, start, k, horizon, scale, cfg.seed, mode,
                               "; ".join(n for n in (note, model.store_note) if n), horizons=keep,
-                              quaternion_error=cfg.quaternion_error)
+                              quaternion_error=cfg.quaternion_error, offset_removed=cfg.offset_removed)
     df = pd.DataFrame(rows, columns=COLUMNS)
     df = pd.concat([df, skill_rows(df)], ignore_index=True)
     df.attrs["other_store"] = {m.name: m.store_note for m in models if m.store_note}

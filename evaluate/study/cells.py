@@ -28,7 +28,7 @@ STUDY_VERSION = 5
 trainer's default consistency loss changed, weight 20 -> 1000 per unit of time, which a training
 cell's command line does not show; 4: the trainer's default adds the frame loss,
 --learner.frame-coef 0.1, likewise unseen in the command line; 5: its default weight 0.1 -> 1)."""
-STAGES = ("collect", "train", "prediction_error", "select", "closed_loop")
+STAGES = ("collect", "spectral", "train", "prediction_error", "select", "closed_loop")
 
 
 @dataclass(frozen=True)
@@ -71,6 +71,8 @@ def marker_file(name: str) -> str:
 def config_class(stage: str):
     if stage == "collect":
         from tawm_data.collect import CollectConfig as cls
+    elif stage == "spectral":
+        from evaluate.spectral.config import SpectralConfig as cls
     elif stage == "train":
         from tawm_models.config import TrainConfig as cls
     elif stage == "prediction_error":
@@ -106,6 +108,10 @@ def _call(stage: str, cfg) -> None:
         from tawm_data.collect import collect
 
         collect(cfg)
+    elif stage == "spectral":
+        from evaluate.spectral.cli import run
+
+        run(cfg)
     elif stage == "train":
         from tawm_models.train import train
 
@@ -167,8 +173,11 @@ def plan(profile: Profile, out: Path, data: Path) -> list[Cell]:
     rest = [v for v in profile.variants if v.name not in profile.first]
     for group in (first, rest):
         for seed in profile.seeds:
-            for v in group:
+            for v in (v for v in group if seed in (v.seeds or profile.seeds)):
                 for task in profile.tasks:
+                    if v.model_from:  # plans with another variant's run: closed loops only
+                        cells += _reused_model_cells(profile, out, v, task, seed)
+                        continue
                     for name in dict.fromkeys((v.store, v.scored_on or v.store)):
                         if (task, name) not in stores:  # a further store, planned just before its first use
                             stores[task, name] = _store_cell(profile, data, task, name)
@@ -195,6 +204,11 @@ def _baselines(profile: Profile, out: Path, task: str, collect: Cell) -> list[Ce
     cells = [Cell(f"prediction_error/references/{task}", "prediction_error",
                   ("--store", collect.out, *profile.pe_args, *split, "--out", str(pe_out)), deps=(collect.name,),
                   out=str(pe_out), facts={"task": task, "variant": "references", "role": "reference"})]
+    if profile.spectral_args:  # how fast the store's dynamics are: the Δt_max the spectrum recommends
+        spec_out = out / "spectral" / task
+        cells.append(Cell(f"spectral/{task}", "spectral", ("--store", collect.out, *profile.spectral_args,
+                                                           "--out", str(spec_out)),
+                          deps=(collect.name,), out=str(spec_out), facts={"task": task, "role": "reference"}))
     for protocol, args in profile.closed_loop_args.items():
         cl_out = out / "closed_loop" / protocol / task / "references"
         cells.append(Cell(f"closed_loop/{protocol}/references/{task}", "closed_loop",
@@ -264,6 +278,19 @@ def _variant_cells(profile: Profile, out: Path, v: Variant, task: str, seed: int
     return cells
 
 
+def _reused_model_cells(profile: Profile, out: Path, v: Variant, task: str, seed: int) -> list[Cell]:
+    source = next((x for x in profile.variants if x.name == v.model_from), None)
+    if source is None:
+        raise ValueError(f"variant {v.name} plans with {v.model_from!r}, which profile {profile.name} lacks")
+    chosen, deps = _controller(profile, out, source, task, seed, checkpoints(profile, source)[0])
+    facts = {"variant": v.name, "role": v.role, "task": task, "seed": seed, "train_dt_ms": source.train_dt_ms}
+    keep = profile.paper_protocol_variants
+    return [_closed_loop(profile, out, v, task, seed, protocol, args, ("--models", f"{v.name}={chosen}"), deps, "",
+                         facts, float("nan"))
+            for protocol, args in profile.closed_loop_args.items()
+            if protocol == "ours" or keep is None or v.name in keep]
+
+
 def _prediction(profile: Profile, out: Path, v: Variant, task: str, seed: int, scored: Cell, train: Cell, ckpt: Path,
                 args: tuple[str, ...], tag: str, facts: dict, update: float) -> Cell:
     """Held-out prediction error of one checkpoint (``tag`` empty: the run's answer; else a curve point)."""
@@ -280,6 +307,8 @@ def _closed_loop(profile: Profile, out: Path, v: Variant, task: str, seed: int, 
     """MPPI in the closed loop with ``models`` (``tag`` empty: the run's answer; else a curve point)."""
     if protocol == "ours" and v.closed_loop_grid and not tag:
         args = (*args, "--dt-grid", *v.closed_loop_grid)
+    if not tag:
+        args = (*args, *(v.ours_args if protocol == "ours" else v.paper_args))
     where = out / ("curves/closed_loop" if tag else "closed_loop") / protocol / task / f"{v.name}-seed{seed}{tag.replace('/', '-')}"
     return Cell(f"closed_loop/{protocol}/{v.name}/{task}/seed{seed}{tag}", "closed_loop",
                 (*models, "--tasks", task, "--protocol", protocol, "--controllers", "mppi", *args, "--out", str(where)),

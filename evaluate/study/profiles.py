@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from tawm_data.collect import DEFAULT_TASKS
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 
 Role = Literal["time-aware", "baseline", "mts3"]
 PAPER_TASKS = ("assembly-v3", "basketball-v3", "box-close-v3", "faucet-open-v3", "hammer-v3", "handle-pull-v3",
@@ -56,6 +56,16 @@ class Variant:
     test episodes are scored with --allow-other-store."""
     closed_loop_grid: tuple[str, ...] = ()
     """Its own closed-loop grid for protocol ours (default: the profile's)."""
+    ours_args: tuple[str, ...] = ()
+    """Closed-loop arguments appended to the profile's for protocol ours (later values win)."""
+    paper_args: tuple[str, ...] = ()
+    """Closed-loop arguments appended to the profile's for protocol tawm-paper."""
+    model_from: str = ""
+    """Another variant whose trained run (and selected checkpoint) this one plans with: closed loops only."""
+    seeds: tuple[int, ...] = ()
+    """Its training seeds (default: the profile's)."""
+    subset_of: str = ""
+    """The variant it repeats on fewer training episodes (--train-episodes): a point of question 3's curve over store size."""
 
 
 @dataclass(frozen=True)
@@ -104,6 +114,9 @@ class Profile:
     """Arguments of python -m evaluate.closed_loop.select (besides --run): each TD-MPC2-style run's
     controller checkpoint is chosen on validation seeds and the closed loop plans with it (MTS3
     with its value run's). Empty: the closed loop uses the final checkpoint."""
+    spectral_args: tuple[str, ...] = ()
+    """Arguments of python -m evaluate.spectral (besides --store, --out) run on each task's main
+    store; empty: no spectral cells."""
     cost: str = field(default="", compare=False)
     """Measured or estimated cost on the development machine (README)."""
 
@@ -166,6 +179,7 @@ SMOKE = Profile(
     curve_pe_args=("--dt-grid", "25ms", "--samples", "8", "--horizon", "1", *_SCORING),
     curve_closed_loop_args=("--dt-grid", "25ms", "--episodes", "2", "--episode-length", "0.1s", *_TINY_MPPI),
     select_args=("--episodes", "1", "--dt-grid", "25ms", "--episode-length", "0.1s"),
+    spectral_args=("--dt-grid", "5ms", "25ms", "--bootstrap", "10", "--segment", "0.5s", "--no-figures"),
 )
 
 _GRID = ("1ms", "2.5ms", "5ms", "10ms", "20ms", "25ms", "30ms", "50ms")
@@ -243,7 +257,30 @@ FIXED_25MS_STORE = ("--physics-dt", "2.5ms", "--schedule", "fixed", "--max-hold"
                     "--episode-length", "2.5s", "--episodes", "200", "--seed", "0")
 """What a 25 ms agent collects for itself: the same behaviours, every action held 25 ms."""
 _REGIME_LOOP = ("--decisions", "100", "--episode-length", "2.5s", "--physics-dt", "2.5ms")
-_REGIME_PE = ("--dt-grid", "2.5ms", *PERIODS, "--samples", "256", *_SCORING)
+_REGIME_PE = ("--dt-grid", "2.5ms", *PERIODS, "--samples", "256", *_SCORING, "--offset-removed")
+
+_TDMPC2_PLANNER = ("--mppi.iterations", "6", "--mppi.num-samples", "512", "--mppi.num-elites", "64",
+                   "--mppi.num-pi-trajs", "24", "--mppi.prior-coef", "0", "--mppi.no-prior-mean-traj")
+"""TD-MPC2's planner as the authors' config runs it: 12x our CPU budget, no offline terms."""
+_TDMPC2_OURS = (*_TDMPC2_PLANNER, "--dt-grid", "25ms", "100ms", "200ms", "500ms", "--episodes", "10")
+_TDMPC2_PAPER = (*_TDMPC2_PLANNER, "--dt-grid", "2.5ms", "10ms", "20ms", "50ms", "--episodes", "10")
+_AUTHORS_CODE = ("--config", "authors", "--learner.bc-coef", "0", "--dt.curriculum-updates", "200", "400")
+"""edm-wang/TAWM as its code runs: no behaviour cloning, the curriculum's raises at their 100k and
+200k of 1.5M updates scaled to 3 000, so it reaches 500 ms before it is scored there."""
+_EULER_REGIME = ("--model", "tawm", "--arch.integrator", "euler", "--dt.low", "10ms", "--dt.high", "500ms")
+
+_SIZES = (19, 38, 75)
+"""Training episodes of question 3's curve over store size: an eighth, a quarter and half of the
+paper-regime store's 150 (its full size is the variant itself)."""
+_SIZE_LOOP = ("--dt-grid", "25ms", "100ms", "200ms")
+
+
+def _store_sizes(*variants: tuple) -> tuple[Variant, ...]:
+    """Each variant again on fewer training episodes (same validation and test episodes)."""
+    return tuple(Variant(f"{name}-{n}ep", (*args, "--train-episodes", str(n)), role, dt, ours_args=_SIZE_LOOP,
+                         subset_of=name)
+                 for n in _SIZES for name, args, role, dt in variants)
+
 
 PAPER_REGIME = Profile(
     name="paper-regime",
@@ -253,24 +290,41 @@ PAPER_REGIME = Profile(
     collect_args=PERIOD_STORE,
     train_args=("--updates", "3000", "--checkpoint-every", "500", "--batch-size", "256"),
     variants=(
-        Variant("tawm-euler", ("--model", "tawm", "--arch.integrator", "euler", "--dt.low", "10ms", "--dt.high",
-                               "500ms"), "time-aware", curve=True),
+        Variant("tawm-euler", _EULER_REGIME, "time-aware", curve=True),
         Variant("fixed-25ms", ("--model", "fixed", "--dt.fixed", "25ms"), "baseline", 25.0, curve=True),
         Variant("fixed-100ms", ("--model", "fixed", "--dt.fixed", "100ms"), "baseline", 100.0),
         Variant("fixed-25ms-own-store", ("--model", "fixed", "--dt.fixed", "25ms"), "baseline", 25.0,
                 store="fixed-25ms", scored_on="main"),
+        # The authors' configuration as their code runs it, then one change at a time (seed 0).
+        Variant("tawm-authors-code", _AUTHORS_CODE, "time-aware", ours_args=_TDMPC2_OURS, paper_args=_TDMPC2_PAPER,
+                seeds=(0,)),
+        Variant("tawm-authors-code-our-planner", (), "time-aware", model_from="tawm-authors-code", seeds=(0,)),
+        Variant("tawm-authors-code-bc", ("--config", "authors", "--dt.curriculum-updates", "200", "400"),
+                "time-aware", seeds=(0,)),
+        Variant("tawm-authors-code-long-holds", _AUTHORS_CODE, "time-aware", store="long-holds", scored_on="main",
+                seeds=(0,)),
+        Variant("tawm-euler-authors-dynamics", (*_EULER_REGIME, "--arch.tau", "log10", "--arch.latent-norm", "authors",
+                                                "--arch.dt-input", "raw", "--arch.dt-unit", "paper"),
+                "time-aware", seeds=(0,)),
+        Variant("tawm-euler-tdmpc2-planner", (), "time-aware", model_from="tawm-euler", ours_args=_TDMPC2_OURS,
+                seeds=(0,)),
+        *_store_sizes(("tawm-euler", _EULER_REGIME, "time-aware", None), ("fixed-25ms", ("--model", "fixed", "--dt.fixed",
+                                                                                        "25ms"), "baseline", 25.0)),
     ),
-    stores={"fixed-25ms": FIXED_25MS_STORE},
+    stores={"fixed-25ms": FIXED_25MS_STORE, "long-holds": (*LONG_HOLDS, "--episodes", "200")},
     pe_args=_REGIME_PE,
     closed_loop_args={
         "ours": ("--dt-grid", *PERIODS, "--episodes", "20", "--seeds", "2", *_REGIME_LOOP, *_CPU_MPPI),
         "tawm-paper": ("--dt-grid", "paper", "--episodes", "10", "--seeds", "2", *_CPU_MPPI),
     },
-    curve_pe_args=("--dt-grid", "25ms", "100ms", "500ms", "--samples", "256", *_SCORING),
+    curve_pe_args=("--dt-grid", "25ms", "100ms", "500ms", "--samples", "256", *_SCORING, "--offset-removed"),
     curve_closed_loop_args=("--dt-grid", "100ms", "--episodes", "10", "--seeds", "2", *_REGIME_LOOP, *_CPU_MPPI),
+    paper_protocol_variants=("tawm-euler", "fixed-25ms", "fixed-100ms", "fixed-25ms-own-store", "tawm-authors-code"),
     select_args=("--seeds", "1", "--episodes", "10", "--dt-grid", *PERIODS, "--decisions", "100",
                  "--episode-length", "2.5s"),
-    reference_dt_ms=25.0,
+    authors="tawm-authors-code",
+    time_consistency=(),
+    spectral_args=("--dt-grid", "2.5ms", *PERIODS, "--no-figures"),
 )
 
 PROFILES = {p.name: p for p in (SMOKE, DEFAULT, PAPER, PAPER_REGIME)}

@@ -1,12 +1,8 @@
 """Meta-World under docs/design.md's protocol as a Gymnasium env: ``tawm/<task>``.
 
-Physics step h (``physics_dt``) fixed; control period Δt = k·h (``dt``); one agent step holds the
-clipped action for k physics steps with the recorder's stepping (docs/design.md §2: the hand
-target moves ``a/100 · h/12.5 ms`` per physics step). The observation is Meta-World's 39-D one
-computed at the state reached (frame, the frame Δt earlier, goal; docs/design.md §3), not clipped
-to the observation space (the store does not clip either). Reward and success are Meta-World's
-``evaluate_state`` at the end of the window. An episode lasts ``duration`` seconds, i.e.
-⌊duration / Δt⌋ agent steps, then ``truncated`` is true; Meta-World has no terminal states.
+One agent step holds the clipped action for k physics steps of h (``dt`` = k·``physics_dt``) with the
+recorder's stepping (§2); the observation is Meta-World's 39-D one at the state reached (§3),
+reward and success ``evaluate_state`` there. After ``duration`` seconds the episode is truncated.
 """
 
 from __future__ import annotations
@@ -16,13 +12,13 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from tawm_data import physics
+from tawm_data.common.errors import UserError
+from tawm_data.common.rendering import DEFAULT_CAMERA, DEFAULT_SIZE
+from tawm_data.common.units import format_ms, steps_of
 from tawm_data.envs.base import MetaWorldTaskEnv, check_physics_dt, frame, seconds
-from tawm_data.errors import UserError
-from tawm_data.evaluation import StateEvaluator
-from tawm_data.rendering import DEFAULT_CAMERA, DEFAULT_SIZE
-from tawm_data.tasks import start_episode
-from tawm_data.units import format_ms, steps_of
+from tawm_data.recording import physics
+from tawm_data.recording.evaluation import StateEvaluator
+from tawm_data.recording.tasks import start_episode
 
 DEFAULT_DT, DEFAULT_PHYSICS_DT, DEFAULT_DURATION = 0.025, 0.0005, 6.25
 """Defaults (s): the fixed-Δt baseline's 25 ms (docs/design.md §1), and collect's h and episode length,

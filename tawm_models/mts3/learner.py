@@ -1,6 +1,7 @@
 """Training, evaluation and open-loop prediction of MTS3 on time-major batches at one Δt.
 
-Batches carry ``obs`` (L+1, B, D), ``action`` (L, B, A) and ``dt`` (B,) (``tawm_data.resample.Batch``).
+Batches carry ``obs`` (L+1, B, D), ``action`` (L, B, A) and ``dt`` (B,)
+(``tawm_data.resampling.resample.Batch``).
 """
 
 from __future__ import annotations

@@ -169,7 +169,7 @@ def load_mts3_planning(mts3_path: str | Path, latent_path: str | Path, n_envs: i
 def load_pair(mts3_path: str | Path, latent_path: str | Path, device: str = "auto",
               mode: str | None = None) -> tuple[Mts3Learner, WorldModelPlanning, dict]:
     """(MTS3 learner, TD-MPC2 planning model, metadata); refuses mismatched tasks in one line."""
-    from tawm_data.errors import UserError
+    from tawm_data.common.errors import UserError
     from tawm_models.checkpoint import load_checkpoint
     from tawm_models.device import resolve_device
     from tawm_models.planner_models import load_planning_model

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from tawm_data.errors import UserError
+from tawm_data.common.errors import UserError
 from tawm_models.checkpoint import load_world_model
 from tawm_models.config import DtConfig, LearnerConfig, ModelConfig, TrainConfig
 from tawm_models.presets import CONFIGS, _get, apply_config, table
@@ -17,7 +17,7 @@ from tests.conftest import TINY_SPLIT, TINY_SPLIT_ARGS, run_cli
 from tests.tawm_models.wm_helpers import TINY, one_thread  # noqa: F401
 
 pytestmark = pytest.mark.usefixtures("one_thread")
-README = Path(__file__).resolve().parents[2] / "README.md"
+README = Path(__file__).resolve().parents[2] / "docs" / "training.md"
 
 
 def test_every_configuration_sets_existing_fields_and_default_sets_nothing():

@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 
 from evaluate.study import runner
-from evaluate.study.cells import STUDY_VERSION
+from evaluate.study.cells import STAGES, STUDY_VERSION
 from evaluate.study.config import StudyConfig
 from evaluate.study.profiles import SMOKE, Variant
 
@@ -47,7 +47,8 @@ def test_every_stage_runs_and_the_report_answers_from_its_tables(study):
     assert {states[n] for n in gated} == {"unavailable"}
     assert all(states[n] == "done" for n in states if n not in bad | gated), states
     stages = {n.split("/")[0] for n, s in states.items() if s == "done"}
-    assert stages == {"collect", "train", "prediction_error", "select", "closed_loop"}
+    assert stages == set(STAGES)
+    assert (out_tables := cfg.out_path() / "spectral" / "lever-pull-v3" / "summary.csv").exists(), out_tables
     assert any("/update2" in n and states[n] == "done" for n in states)  # learning-curve cells
     out = cfg.out_path()
     report = (out / "report.md").read_text()
@@ -179,8 +180,10 @@ def test_publish_copies_the_report_and_its_figures(study, tmp_path):
     path = publish(cfg.out_path(), tmp_path / "docs")
     text = path.read_text()
     assert path.name == "results.md" and "](results/success_vs_dt.png)" in text and "](figures/" not in text
-    assert sorted(p.name for p in (tmp_path / "docs" / "results").iterdir()) == \
-        ["error_vs_dt.png", "learning_curves.png", "success_vs_dt.png"]
+    published = {p.name for p in (tmp_path / "docs" / "results").iterdir()}
+    assert {p for p in published if p.endswith(".png")} == \
+        {"error_vs_dt.png", "learning_curves.png", "overview.png", "success_vs_dt.png"}
+    assert {"checkpoints.csv", "success.csv", "cells.csv"} <= published and "](appendix/" not in text
     assert "Machine: " in text and "Commit " in text
 
 
@@ -213,7 +216,7 @@ def test_no_more_cells_are_in_flight_than_workers(tmp_path, monkeypatch):
     from concurrent.futures import ThreadPoolExecutor
 
     from evaluate.study.cells import Cell
-    from tawm_data import executors
+    from tawm_data.common import executors
 
     submitted, busiest = [], [0]
 
