@@ -2,7 +2,7 @@
 
 MPPI with an MTS3 checkpoint's dynamics and a TD-MPC2 checkpoint's reward, value and policy
 (``--mts3 PATH --mts3-value TDMPC2_PATH``), or the authors' own protocol (``--mts3-protocol
-authors``); the difference is in docs/evaluate.md.
+authors``); the difference is in docs/evaluation.md.
 """
 
 from __future__ import annotations

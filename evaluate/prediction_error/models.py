@@ -2,7 +2,7 @@
 
 TD-MPC2-style latents get a readout to the 18-D frame fitted on the training split (linear ridge
 or an MLP residual), reported beside its own errors and a dynamics-only error; a fixed-Δt model
-is scored ``direct`` and ``adjusted``. The method is in docs/evaluate.md.
+is scored ``direct`` and ``adjusted``. The method is in docs/evaluation.md.
 """
 
 from __future__ import annotations

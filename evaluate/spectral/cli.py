@@ -2,7 +2,7 @@
 
 The paper (§3.2) argues from Nyquist–Shannon but never measures f_max; this measures it from
 high-rate stores: spectra, f_max(q) with bootstrap intervals, Δt_max = 1/(2·f_max), and aliasing
-at each Δt, as tables and figures under ``--out`` (docs/evaluate.md).
+at each Δt, as tables and figures under ``--out`` (docs/evaluation.md).
 """
 
 from __future__ import annotations

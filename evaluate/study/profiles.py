@@ -123,7 +123,7 @@ class Profile:
 
 def _variants(mts3: tuple[str, ...], mts3_grid: tuple[str, ...], long_grid: tuple[str, ...],
               long_cl_grid: tuple[str, ...]) -> tuple[Variant, ...]:
-    """The grid of the paper (§5) plus MTS3 (App. D) and the time-consistency options (issue 11),
+    """The grid of the paper (§5) plus MTS3 (App. D) and the time-consistency options,
     in the order a study runs them: the comparison every question needs (time-aware Euler against
     the 25 ms baseline) first, the dearest (the authors' preset-5 configuration) last, so a study
     stopped part-way has answered as much as its time allowed."""
@@ -136,21 +136,21 @@ def _variants(mts3: tuple[str, ...], mts3_grid: tuple[str, ...], long_grid: tupl
         Variant("mts3", ("--model", "mts3", "--dt.fixed", "2.5ms", *mts3), "mts3", 2.5, value_from="fixed-25ms",
                 pe_grid=mts3_grid),
         # Issue 11's time-consistency options (tawm_models.config.LearnerConfig).
-        # The default discounts per second (issue 13); the authors' per-step discount is the variant.
+        # The default discounts per second; the authors' per-step discount is the variant.
         Variant("tawm-euler-discount-per-step", ("--model", "tawm", "--learner.discount-per", "step"),
-                "time-aware", requires="issue 11: discount per step"),
+                "time-aware", requires="--learner.discount-per step"),
         Variant("tawm-euler-integrated-reward", ("--model", "tawm", "--learner.reward", "integrated"),
-                "time-aware", requires="issue 11: reward integrated over the held window"),
+                "time-aware", requires="--learner.reward integrated"),
         # edm-wang/TAWM as run: control periods 10-500 ms, so it trains on the long-hold store (h = 2.5 ms,
         # hence its own grids of multiples of 2.5 ms).
-        Variant("tawm-authors", ("--config", "authors"), "time-aware", requires="issue 11: --config authors",
+        Variant("tawm-authors", ("--config", "authors"), "time-aware", requires="--config authors",
                 store="long-holds", pe_grid=long_grid, closed_loop_grid=long_cl_grid),
     )
 
 
 _SCORING = ("--readout-anchor", "start", "--quaternion-error", "up-to-sign")
 """evaluate.prediction_error's defaults named, so that prediction cells scored an older way are never
-reused: latent models' frames read relative to the observed start frame (since issue 13), object
+reused: latent models' frames read relative to the observed start frame (since the offline recipe), object
 orientations scored up to the quaternion's sign (since study version 5's record of 357 cells,
 whose lever-pull errors counted the sign jumps of Meta-World's lever quaternion)."""
 
@@ -206,7 +206,7 @@ DEFAULT = Profile(
     # 100 episodes: the trainer's stratified 0.75/0.05/0.2 split needs them for 5 validation and
     # 20 test episodes with every behaviour kind in each (tawm_data.collect's default).
     collect_args=("--episodes", "100", "--seed", "0"),
-    # 3 000 updates: the main job's budget, which issue 13's targets were met with; at 2 000 the
+    # 3 000 updates: the main job's budget, which the offline recipe's targets were met with; at 2 000 the
     # handle-pull prior's validation success was 0.26 (0.77 at 3 000).
     train_args=("--updates", "3000", "--checkpoint-every", "500", "--batch-size", "256"),
     variants=_variants(("--mts3.window", "11", "--mts3.sequence-windows", "8", "--batch-size", "64"),

@@ -99,7 +99,7 @@ def one_step_error(pe: pd.DataFrame, final: bool = True) -> pd.DataFrame:
 
 
 AHEAD_S = 0.25
-"""The physical horizon of the report's second prediction measure (issue 13's frame-error target)."""
+"""The physical horizon of the report's second prediction measure (the offline recipe's frame-error target)."""
 
 
 def error_ahead(pe: pd.DataFrame, seconds: float = AHEAD_S, final: bool = True) -> pd.DataFrame:
