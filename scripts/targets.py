@@ -1,4 +1,4 @@
-"""Issue 13's targets on held-out test episodes: each target, its figure, met or missed.
+"""The offline recipe's targets on held-out test episodes: each target, its figure, met or missed.
 
 Reads the tables the evaluation CLIs wrote (``python -m evaluate.prediction_error``, ``python -m
 evaluate.closed_loop``) and computes the one figure they do not report, the time-aware model's
@@ -36,7 +36,7 @@ PHYSICAL_HORIZON_S = 0.25
 
 @dataclass
 class TargetsConfig:
-    """Print issue 13's targets with their figures."""
+    """Print the offline recipe's targets with their figures."""
 
     tawm: Path
     """Time-aware run folder (its selected checkpoint is used) or checkpoint file."""

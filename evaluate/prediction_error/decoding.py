@@ -1,18 +1,10 @@
-"""Models that predict observations themselves (``LoadedModel.latent`` False, MTS3 so far) as
-predictors for ``evaluate.prediction_error`` (issue 7, the Appendix D protocol).
+"""Models that predict observations themselves (``LoadedModel.latent`` False: MTS3) as predictors
+for ``evaluate.prediction_error`` (the Appendix D protocol).
 
-Such a model decodes observations itself, so it needs no readout; it has no reward head and no
-latent comparable to an encoding, so only frame errors are scored. Before each start it is given
-the context it asks for (``context_steps``: 2·H observations at its training Δt for MTS3), the
-start's observation the last of them (as the authors evaluate); then it predicts open loop with
-the recorded actions, in its mode at Δt (``LoadedModel.modes``: m = round(Δt/Δt_train)
-applications per Δt-step with that step's action held, and a note when Δt is not a whole
-multiple), and the frame after each step is scored.
-
-A start is scored only where its whole context is exact data at Δt_train (the context's steps of
-the hold grid ending at the start): :meth:`DecodingPredictor.context_mask` tells
-``prediction_error`` which starts those are, and it samples every predictor's starts from them.
-Horizon 0 is the observed start frame (the model has conditioned on it), as for the references.
+After the context the model asks for (``context_steps``: 2·H observations at its training Δt) it
+predicts open loop in its mode at Δt (m·Δt_train is m applications with the action held;
+round(Δt/Δt_train), noted, when inexact). Only frame errors are scored, at starts whose whole
+context is exact data (:meth:`DecodingPredictor.context_mask`).
 """
 
 from __future__ import annotations
@@ -49,8 +41,7 @@ class DecodingPredictor(ModelPredictor):
         self._k_train(ds)
 
     def context_mask(self, ds: Dataset, period: Period, horizon: int) -> np.ndarray:
-        """Rows that can start a scored sequence: the context's Δt_train-steps before them are exact
-        (whatever the period and horizon: the future is the caller's ``sequence_mask``)."""
+        """Rows that can start a scored sequence: the context's Δt_train-steps before them are exact."""
         key = (id(ds), len(ds.rem))
         if key not in self._masks:
             kt, steps = self._k_train(ds), self.model.context_steps(period) - 1
