@@ -137,8 +137,8 @@ class DtConfig:
     """Upper end of the Δt range."""
     choices: SecondsList = field(default_factory=lambda: [0.0025, 0.0125, 0.025])
     """Δt values of --dt.sampler choice."""
-    per: Literal["sample", "episode"] = "sample"
-    """One Δt per training sample, or one per episode (as Algorithm 1)."""
+    per: Literal["sample", "episode", "period"] = "sample"
+    """One Δt per training sample, one per episode (Algorithm 1), or each episode's own recorded control period."""
     curriculum_updates: list[int] = field(default_factory=lambda: [100_000, 200_000])
     """Updates at which the curriculum's upper end moves on (the authors': 100k, 200k)."""
     curriculum_high: SecondsList = field(default_factory=lambda: [0.02, 0.03])

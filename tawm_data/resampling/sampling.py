@@ -62,7 +62,7 @@ class SequenceSampler:
 
     def __init__(self, ds: Dataset, episodes: np.ndarray | None, horizon: int, dt: DtSampler,
                  batch_size: int = 256, seed: int = 0) -> None:
-        if dt.kind not in ("loguniform", "uniform", "choice") or dt.per not in ("sample", "episode"):
+        if dt.kind not in ("loguniform", "uniform", "choice") or dt.per not in ("sample", "episode", "period"):
             raise UserError(f"unknown Δt distribution {dt.kind!r} per {dt.per!r}")
         if dt.kind != "choice" and not 0 < dt.low <= dt.high:
             raise UserError(f"Δt range must satisfy 0 < low <= high (got {format_ms(dt.low)}, {format_ms(dt.high)})")
@@ -84,11 +84,26 @@ class SequenceSampler:
             raise UserError(f"{ds.path} has no exact sequences of {horizon} steps for Δt {dt.describe()}")
         self.available = available
         self._snap = _snap_table(available, int(self.offsets.shape[0]))
-        self._episode_k = self._draw_episode_ks() if dt.per == "episode" else None
+        self._episode_k = self._draw_episode_ks() if dt.per in ("episode", "period") else None
+
+    def _episode_periods(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The episodes recorded at one control period within the distribution's range, and their periods."""
+        from tawm_data.recording.schedule import period_of
+
+        labels = self.ds.store.meta("schedule")
+        ks = np.array([period_of(str(labels[e])) or 0 for e in ids], dtype=np.int64)
+        keep = np.isin(ks, self.available)
+        if not keep.any():
+            raise UserError(f"{self.ds.path} has no episode recorded at one control period in {self.dt.describe()}: "
+                            "record one with --schedule period, or use --dt.per sample")
+        return ids[keep], ks[keep]
 
     def _draw_episode_ks(self) -> dict:
         ids = np.arange(self.ds.n_episodes) if self.episodes is None else self.episodes
-        ks = self.snap(self.dt.draw(self.rng, len(ids)))
+        if self.dt.per == "period":  # each episode at the period it was recorded at: every action fresh
+            ids, ks = self._episode_periods(ids)
+        else:
+            ks = self.snap(self.dt.draw(self.rng, len(ids)))
         starts = [np.flatnonzero(self.ds.sequence_mask(int(k), self.horizon, np.array([e])))
                   for e, k in zip(ids, ks, strict=True)]
         keep = [i for i, s in enumerate(starts) if len(s)]

@@ -190,3 +190,19 @@ def test_reward_integral_is_the_windows_row_rewards_times_h(ds):
         # at k = 1 the integral is the end reward times h
         if k == 1:
             assert torch.allclose(batch.reward_integral, batch.reward * ds.physics_dt, rtol=1e-6)
+
+
+def test_per_period_samples_each_episode_at_its_own_period_from_its_decisions(tmp_path):
+    """--dt.per period: every sequence is at its episode's recorded control period and starts at a
+    decision, so every step's action was chosen at that step's start; other stores are refused."""
+    path = record_store(tmp_path / "p.zarr", episodes=4, length=0.3, physics_dt=0.0025, schedule="period",
+                        period_draw="choice", periods=[0.01, 0.05], decisions=6, policy="random")
+    ds = Dataset.load(path)
+    sampler = SequenceSampler(ds, None, 3, DtSampler.loguniform(0.005, 0.1, per="period"), batch_size=64, seed=0)
+    start, k = sampler.sample_indices(200)
+    own = np.array([int(str(ds.store.meta("schedule")[e]).split(":")[1]) for e in ds.episode_of_row[start]])
+    assert set(k.tolist()) == {4, 20} and np.array_equal(k, own)
+    assert ((start - ds.starts[ds.episode_of_row[start]]) % k == 0).all()  # on the episode's decision grid
+    with pytest.raises(UserError, match="one control period"):
+        SequenceSampler(Dataset.load(record_store(tmp_path / "a.zarr", episodes=2, length=0.3)), None, 3,
+                        DtSampler.loguniform(0.005, 0.05, per="period"))
