@@ -12,6 +12,7 @@ import os
 import shutil
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -69,7 +70,7 @@ def dt_stages(cfg: TrainConfig, time_aware: bool) -> list[tuple[int, DtSampler]]
     """(first update, Δt distribution) of each training stage (one stage unless curriculum)."""
     d = cfg.dt
     if not time_aware:
-        return [(0, DtSampler.fixed(d.fixed))]
+        return [(0, DtSampler.fixed(d.fixed, per=d.per))]
     if d.sampler == "curriculum":
         highs = [min(h, d.high) for h in d.curriculum_high] + [d.high]
         return [(u, DtSampler.loguniform(d.low, h, per=d.per)) for u, h in zip([0, *d.curriculum_updates], highs, strict=True)]
@@ -133,7 +134,10 @@ class Run:
                                          seed=_seed(cfg.seed, i)) for i, (_, dt) in enumerate(self.stages)]
         check_store(cfg, self.samplers[-1].available, self.ds.physics_dt, self.learner.horizon, self.ds.path)
         _check_dt_range(self.ds, self.samplers[-1])
-        val = SequenceSampler(self.ds, self.split.val, self.learner.horizon, self.stages[-1][1], cfg.batch_size,
+        # the model loss is scored on every exact sequence of the held-out episodes, whatever their period
+        last = self.stages[-1][1]
+        scored = replace(last, per="sample") if last.per == "period" else last
+        val = SequenceSampler(self.ds, self.split.val, self.learner.horizon, scored, cfg.batch_size,
                               seed=_seed(cfg.seed, 1000)) if cfg.val_batches else None
         self.val_batches = [val.sample() for _ in range(cfg.val_batches)] if val else []
 

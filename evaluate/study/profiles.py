@@ -267,19 +267,25 @@ _TDMPC2_PAPER = (*_TDMPC2_PLANNER, "--dt-grid", "2.5ms", "10ms", "20ms", "50ms",
 _AUTHORS_CODE = ("--config", "authors", "--learner.bc-coef", "0", "--dt.curriculum-updates", "200", "400")
 """edm-wang/TAWM as its code runs: no behaviour cloning, the curriculum's raises at their 100k and
 200k of 1.5M updates scaled to 3 000, so it reaches 500 ms before it is scored there."""
-_EULER_REGIME = ("--model", "tawm", "--arch.integrator", "euler", "--dt.low", "10ms", "--dt.high", "500ms")
+_EULER_REGIME = ("--model", "tawm", "--arch.integrator", "euler", "--dt.low", "10ms", "--dt.high", "500ms",
+                 "--dt.per", "period")
+_FIXED_25 = ("--model", "fixed", "--dt.fixed", "25ms")
+_OWN_PERIOD = ("--dt.per", "period")
+"""On the paper-regime store every model trains on the episodes at its own period, from their decisions
+(docs/decisions.md: drawn per sample, the prior learned long holds' actions and scored 0)."""
 
 _SIZES = (19, 38, 75)
-"""Training episodes of question 3's curve over store size: an eighth, a quarter and half of the
-paper-regime store's 150 (its full size is the variant itself)."""
+"""Training episodes of question 3's curve over store size: an eighth, a quarter and half of a
+store's 150 (its full size is the variant itself): the time-aware model on the paper-regime store,
+the 25 ms baseline on its own fixed-rate store."""
 _SIZE_LOOP = ("--dt-grid", "25ms", "100ms", "200ms")
 
 
 def _store_sizes(*variants: tuple) -> tuple[Variant, ...]:
     """Each variant again on fewer training episodes (same validation and test episodes)."""
     return tuple(Variant(f"{name}-{n}ep", (*args, "--train-episodes", str(n)), role, dt, ours_args=_SIZE_LOOP,
-                         subset_of=name)
-                 for n in _SIZES for name, args, role, dt in variants)
+                         subset_of=name, store=store, scored_on="main" if store != "main" else "")
+                 for n in _SIZES for name, args, role, dt, store in variants)
 
 
 PAPER_REGIME = Profile(
@@ -291,10 +297,9 @@ PAPER_REGIME = Profile(
     train_args=("--updates", "3000", "--checkpoint-every", "500", "--batch-size", "256"),
     variants=(
         Variant("tawm-euler", _EULER_REGIME, "time-aware", curve=True),
-        Variant("fixed-25ms", ("--model", "fixed", "--dt.fixed", "25ms"), "baseline", 25.0, curve=True),
-        Variant("fixed-100ms", ("--model", "fixed", "--dt.fixed", "100ms"), "baseline", 100.0),
-        Variant("fixed-25ms-own-store", ("--model", "fixed", "--dt.fixed", "25ms"), "baseline", 25.0,
-                store="fixed-25ms", scored_on="main"),
+        Variant("fixed-25ms", (*_FIXED_25, *_OWN_PERIOD), "baseline", 25.0, curve=True),
+        Variant("fixed-100ms", ("--model", "fixed", "--dt.fixed", "100ms", *_OWN_PERIOD), "baseline", 100.0),
+        Variant("fixed-25ms-own-store", _FIXED_25, "baseline", 25.0, store="fixed-25ms", scored_on="main"),
         # The authors' configuration as their code runs it, then one change at a time (seed 0).
         Variant("tawm-authors-code", _AUTHORS_CODE, "time-aware", ours_args=_TDMPC2_OURS, paper_args=_TDMPC2_PAPER,
                 seeds=(0,)),
@@ -308,8 +313,8 @@ PAPER_REGIME = Profile(
                 "time-aware", seeds=(0,)),
         Variant("tawm-euler-tdmpc2-planner", (), "time-aware", model_from="tawm-euler", ours_args=_TDMPC2_OURS,
                 seeds=(0,)),
-        *_store_sizes(("tawm-euler", _EULER_REGIME, "time-aware", None), ("fixed-25ms", ("--model", "fixed", "--dt.fixed",
-                                                                                        "25ms"), "baseline", 25.0)),
+        *_store_sizes(("tawm-euler", _EULER_REGIME, "time-aware", None, "main"),
+                      ("fixed-25ms-own-store", _FIXED_25, "baseline", 25.0, "fixed-25ms")),
     ),
     stores={"fixed-25ms": FIXED_25MS_STORE, "long-holds": (*LONG_HOLDS, "--episodes", "200")},
     pe_args=_REGIME_PE,

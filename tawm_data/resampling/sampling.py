@@ -40,8 +40,8 @@ class DtSampler:
         return cls("choice", values=tuple(values), per=per)
 
     @classmethod
-    def fixed(cls, dt: float) -> DtSampler:
-        return cls("choice", values=(dt,))
+    def fixed(cls, dt: float, per: str = "sample") -> DtSampler:
+        return cls("choice", values=(dt,), per=per)
 
     def describe(self) -> str:
         if self.kind == "choice":
@@ -92,7 +92,8 @@ class SequenceSampler:
 
         labels = self.ds.store.meta("schedule")
         ks = np.array([period_of(str(labels[e])) or 0 for e in ids], dtype=np.int64)
-        keep = np.isin(ks, self.available)
+        allowed = [self.ds.k_of(v) for v in self.dt.values] if self.dt.kind == "choice" else self.available
+        keep = np.isin(ks, allowed)
         if not keep.any():
             raise UserError(f"{self.ds.path} has no episode recorded at one control period in {self.dt.describe()}: "
                             "record one with --schedule period, or use --dt.per sample")

@@ -203,6 +203,8 @@ def test_per_period_samples_each_episode_at_its_own_period_from_its_decisions(tm
     own = np.array([int(str(ds.store.meta("schedule")[e]).split(":")[1]) for e in ds.episode_of_row[start]])
     assert set(k.tolist()) == {4, 20} and np.array_equal(k, own)
     assert ((start - ds.starts[ds.episode_of_row[start]]) % k == 0).all()  # on the episode's decision grid
+    _, k = SequenceSampler(ds, None, 3, DtSampler.fixed(0.05, per="period"), seed=1).sample_indices(50)
+    assert set(k.tolist()) == {20}  # a fixed Δt takes only the episodes recorded at it
     with pytest.raises(UserError, match="one control period"):
         SequenceSampler(Dataset.load(record_store(tmp_path / "a.zarr", episodes=2, length=0.3)), None, 3,
                         DtSampler.loguniform(0.005, 0.05, per="period"))
