@@ -23,6 +23,7 @@ import numpy as np
 import tyro
 
 from tawm_data.common.units import SecondsList
+from tawm_data.exports.minari import d3rlpy_dataset
 
 
 @dataclass
@@ -77,13 +78,7 @@ def minari_counts(out: Path, ident: str) -> dict[str, int]:
     ds = minari.load_dataset(ident)
     got, _ = d3rlpy.datasets.get_minari(ident)
     eps = list(ds)
-    mine = d3rlpy.dataset.MDPDataset(
-        np.concatenate([e.observations for e in eps]),
-        np.concatenate([np.vstack([e.actions, np.zeros((1, 4), np.float32)]) for e in eps]),
-        np.concatenate([np.append(e.rewards, 0.0) for e in eps]),
-        np.zeros(sum(len(e.observations) for e in eps)),
-        np.concatenate([np.append(np.zeros(len(e.actions)), 1.0) for e in eps]),
-        action_space=d3rlpy.ActionSpace.CONTINUOUS, action_size=4)
+    mine = d3rlpy_dataset(eps)
     aligned = sum(np.array_equal(a.observations, e.observations[:-1]) for a, e in zip(got.episodes, eps, strict=True))
     return {"export": ds.total_steps, "episodes": ds.total_episodes, "get_minari": got.transition_count,
             "get_minari_aligned_episodes": int(aligned), "recipe": mine.transition_count}

@@ -130,3 +130,18 @@ def write_minari(ds: Dataset, ks: list[int], root: Path, min_steps: int, prov: d
 def _policy_mix(ds: Dataset) -> str:
     kinds, counts = np.unique(np.array([str(p) for p in ds.policy]), return_counts=True)
     return "tawm behaviour mix: " + ", ".join(f"{k} {c}" for k, c in zip(kinds, counts, strict=True))
+
+
+def d3rlpy_dataset(episodes: list[Any]) -> Any:
+    """A d3rlpy MDPDataset of Minari episodes keeping all L transitions of each: its L+1
+    observations, the last with a zero placeholder action and a timeout (d3rlpy's get_minari
+    pairs L+1 observations with L actions and drops one transition per episode)."""
+    import d3rlpy
+
+    return d3rlpy.dataset.MDPDataset(
+        np.concatenate([e.observations for e in episodes]),
+        np.concatenate([np.vstack([e.actions, np.zeros((1, ACTION_DIM), np.float32)]) for e in episodes]),
+        np.concatenate([np.append(e.rewards, 0.0) for e in episodes]),
+        np.zeros(sum(len(e.observations) for e in episodes)),
+        np.concatenate([np.append(np.zeros(len(e.actions)), 1.0) for e in episodes]),
+        action_space=d3rlpy.ActionSpace.CONTINUOUS, action_size=ACTION_DIM)

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from tawm_data import export as exp
+from tawm_data.exports.minari import d3rlpy_dataset
 from tests.conftest import record_store, run_cli
 
 TASK = "drawer-close-v3"
@@ -24,18 +25,6 @@ def fixed_store(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """drawer-close, 3 expert episodes of 0.5 s at h = 0.5 ms, every hold 25 ms."""
     return record_store(tmp_path_factory.mktemp("stores") / "fixed.zarr", task=TASK, episodes=3, length=0.5,
                         policy="expert", schedule="fixed", max_hold=0.025)
-
-
-def load_whole(d3rlpy, episodes) -> object:
-    """docs/offline-rl.md's loader: each Minari episode's L+1 observations, its final one with a
-    zero placeholder action and a timeout, so d3rlpy's MDPDataset keeps all L transitions."""
-    return d3rlpy.dataset.MDPDataset(
-        np.concatenate([e.observations for e in episodes]),
-        np.concatenate([np.vstack([e.actions, np.zeros((1, 4), np.float32)]) for e in episodes]),
-        np.concatenate([np.append(e.rewards, 0.0) for e in episodes]),
-        np.zeros(sum(len(e.observations) for e in episodes)),
-        np.concatenate([np.append(np.zeros(len(e.actions)), 1.0) for e in episodes]),
-        action_space=d3rlpy.ActionSpace.CONTINUOUS, action_size=4)
 
 
 def test_get_minari_loads_our_export_and_the_documented_loader_keeps_every_transition(
@@ -59,7 +48,7 @@ def test_get_minari_loads_our_export_and_the_documented_loader_keeps_every_trans
     assert got.transition_count == data.total_steps - data.total_episodes
     assert np.array_equal(got.episodes[0].observations, episodes[0].observations[:-1])
     assert not np.array_equal(got.episodes[1].observations[0], episodes[1].observations[0])
-    mine = load_whole(d3rlpy, episodes)
+    mine = d3rlpy_dataset(episodes)
     assert mine.transition_count == data.total_steps
     for ours, ep in zip(mine.episodes, episodes, strict=True):
         assert np.array_equal(ours.observations, ep.observations) and np.array_equal(ours.actions[:-1], ep.actions)
