@@ -48,6 +48,10 @@ CONFIGS: dict[str, dict[str, Any]] = {
 }
 """What each named configuration sets (dotted TrainConfig field paths; seconds for times)."""
 
+ALTERNATIVES: dict[tuple[str, str], tuple[Any, ...]] = {("authors", "dt.per"): ("period",), ("paper", "dt.per"): ("period",)}
+"""Values a configuration accepts instead of its own: on a store of one control period per episode
+their buffer's episodes at their own Δt are ``--dt.per period``."""
+
 TIME_FIELDS = {"dt.fixed", "dt.low", "dt.high", "dt.curriculum_high"}
 
 
@@ -98,7 +102,7 @@ def apply_config(cfg: Any, given: set[str] | frozenset[str] = frozenset()) -> An
     base = type(cfg)()
     for path, want in CONFIGS[name].items():
         have = _get(cfg, path)
-        if _same(have, want):
+        if _same(have, want) or have in ALTERNATIVES.get((name, path), ()):
             continue
         if flag(path) in given or not _same(have, _get(base, path)):
             raise UserError(f"--config {name} sets {flag(path)} {show(path, want)}, which {flag(path)} "

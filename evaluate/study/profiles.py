@@ -264,7 +264,8 @@ _TDMPC2_PLANNER = ("--mppi.iterations", "6", "--mppi.num-samples", "512", "--mpp
 """TD-MPC2's planner as the authors' config runs it: 12x our CPU budget, no offline terms."""
 _TDMPC2_OURS = (*_TDMPC2_PLANNER, "--dt-grid", "25ms", "100ms", "200ms", "500ms", "--episodes", "10")
 _TDMPC2_PAPER = (*_TDMPC2_PLANNER, "--dt-grid", "2.5ms", "10ms", "20ms", "50ms", "--episodes", "10")
-_AUTHORS_CODE = ("--config", "authors", "--learner.bc-coef", "0", "--dt.curriculum-updates", "200", "400")
+_AUTHORS_CODE = ("--config", "authors", "--learner.bc-coef", "0", "--dt.curriculum-updates", "200", "400",
+                 "--dt.per", "period")
 """edm-wang/TAWM as its code runs: no behaviour cloning, the curriculum's raises at their 100k and
 200k of 1.5M updates scaled to 3 000, so it reaches 500 ms before it is scored there."""
 _EULER_REGIME = ("--model", "tawm", "--arch.integrator", "euler", "--dt.low", "10ms", "--dt.high", "500ms",
@@ -304,10 +305,11 @@ PAPER_REGIME = Profile(
         Variant("tawm-authors-code", _AUTHORS_CODE, "time-aware", ours_args=_TDMPC2_OURS, paper_args=_TDMPC2_PAPER,
                 seeds=(0,)),
         Variant("tawm-authors-code-our-planner", (), "time-aware", model_from="tawm-authors-code", seeds=(0,)),
-        Variant("tawm-authors-code-bc", ("--config", "authors", "--dt.curriculum-updates", "200", "400"),
-                "time-aware", seeds=(0,)),
-        Variant("tawm-authors-code-long-holds", _AUTHORS_CODE, "time-aware", store="long-holds", scored_on="main",
-                seeds=(0,)),
+        Variant("tawm-authors-code-bc", ("--config", "authors", "--dt.curriculum-updates", "200", "400", "--dt.per",
+                                         "period"), "time-aware", seeds=(0,)),
+        # log-uniform holds have no one period per episode: a Δt drawn per episode, the configuration's own
+        Variant("tawm-authors-code-long-holds", _AUTHORS_CODE[:-2], "time-aware", store="long-holds",
+                scored_on="main", seeds=(0,)),
         Variant("tawm-euler-authors-dynamics", (*_EULER_REGIME, "--arch.tau", "log10", "--arch.latent-norm", "authors",
                                                 "--arch.dt-input", "raw", "--arch.dt-unit", "paper"),
                 "time-aware", seeds=(0,)),

@@ -84,3 +84,16 @@ def test_readme_table_lists_what_each_configuration_sets():
     text = README.read_text()
     for name, option, value in table():
         assert any(f"`{name}`" in line and f"`{option} {value}`" in line for line in text.splitlines()), (name, option)
+
+
+def test_a_configuration_takes_its_named_alternative_and_still_refuses_other_values():
+    import tyro
+
+    from tawm_models.config import TrainConfig
+    from tawm_models.presets import apply_config, given_flags
+
+    args = ["--config", "authors", "--dt.per", "period"]
+    assert apply_config(tyro.cli(TrainConfig, args=args), given_flags(args)).dt.per == "period"
+    args = ["--config", "authors", "--dt.per", "sample"]
+    with pytest.raises(UserError, match="--dt.per"):
+        apply_config(tyro.cli(TrainConfig, args=args), given_flags(args))
