@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from evaluate.common.outputs import write_provenance, write_table
-from evaluate.study import answers, authors, figures, sections, setup, tables
+from evaluate.study import answers, authors, figures, sections, setup, spectrum, tables
 from evaluate.study.cells import FINISHED, STUDY_VERSION, Cell
 from evaluate.study.profiles import Profile
 
@@ -137,6 +137,7 @@ def render(profile: Profile, t: dict[str, pd.DataFrame], missing: dict[str, list
     lines += _paper_section(profile, t["paper"], missing["paper"])
     lines += _protocol_section(profile, t.get("protocol_check"))
     lines += _ablation_section(profile, t)
+    lines += spectrum.section(profile, t.get("spectral", pd.DataFrame()), t.get("episodes", pd.DataFrame()))
     lines += _time_consistency(profile, t, missing["time_consistency"])
     lines += _appendix(t, header)
     lines += _cells_section(t["cells"])
@@ -305,7 +306,8 @@ def build_tables(cells: list[Cell], status: dict[str, dict], profile: Profile) -
             "success_paired": tables.paired_success(episodes, profile.primary, others),
             "learning_curves": tables.learning_curves(pe, episodes, profile.reference_dt_ms),
             "paper": paper_table(tables.success(episodes, "success_final"), profile, success),
-            "protocol_check": sections.protocol_check(episodes, profile)}
+            "protocol_check": sections.protocol_check(episodes, profile),
+            "spectral": spectrum.spectral_rows(cells, status)}
 
 
 def write_report(out: Path, profile: Profile, cells: list[Cell], status: dict[str, dict], cfg, wall_s: float) -> dict:
