@@ -1,24 +1,15 @@
 """Named configurations (``python -m tawm_models.train --config NAME``): several TrainConfig
-fields set at once, each to what a reference runs.
+fields set at once, each to what a reference runs (docs/training.md lists them).
 
 - ``default``: the project's own defaults (nothing set).
-- ``tdmpc2``: the fixed-Δt baseline as TD-MPC2 trains it on Meta-World (nicklashansen/tdmpc2):
-  one agent step = two 12.5 ms env.steps = 25 ms, the 5 M model (its config's widths, 5 Q heads),
-  the scaled entropy.
-- ``authors``: edm-wang/TAWM as run (``tawm/config.yaml``, ``trainer/online_trainer.py``,
-  ``common/world_model.py``, ``common/math.py``): the 5 M model, Euler, τ = log10 Δt + 5 and the
-  raw Δt input, both computed from the paper's Δt (MuJoCo's timestep = control period / 10),
-  z' = z + τ·d without renormalisation, one Δt per episode drawn log-uniformly with the upper
-  end raised 20 → 30 → 50 ms (paper Δt), i.e. control periods from 10 ms to 200 → 300 → 500 ms,
-  and their entropy term. The raise comes at ``--dt.curriculum-updates`` (default their 100k and
-  200k of 1.5M steps; a shorter run scales them). Their learner has no behaviour cloning:
-  ``--learner.bc-coef 0`` runs it as their code does. Such a store needs exact sequences up to
-  500 ms (:func:`check_store`).
-- ``paper``: ``authors`` with the paper's RK4 (Eq. 4, ``rk4-paper``), as the text says RK4 was used.
+- ``tdmpc2``: the fixed-Δt baseline as nicklashansen/tdmpc2 trains it on Meta-World (25 ms steps, 5 M model).
+- ``authors``: edm-wang/TAWM as run: the 5 M model, Euler, τ = log10 Δt + 5 and the raw Δt input from
+  the paper's Δt, no renormalisation, one Δt per episode on a curriculum of control periods
+  10-200 → 300 → 500 ms, their entropy term; the store needs sequences up to 500 ms (:func:`check_store`).
+- ``paper``: ``authors`` with the paper's RK4 (Eq. 4).
 
-A field a configuration sets may be left out or given the configuration's value on the command
-line; any other value contradicts it and is refused in one line. (From Python, a field at its
-project default cannot be told apart from one not given: the configuration's value wins.)
+A field a configuration sets may be left out or given the configuration's value (or one of its
+:data:`ALTERNATIVES`); any other value is refused in one line.
 """
 
 from __future__ import annotations
@@ -49,8 +40,7 @@ CONFIGS: dict[str, dict[str, Any]] = {
 """What each named configuration sets (dotted TrainConfig field paths; seconds for times)."""
 
 ALTERNATIVES: dict[tuple[str, str], tuple[Any, ...]] = {("authors", "dt.per"): ("period",), ("paper", "dt.per"): ("period",)}
-"""Values a configuration accepts instead of its own: on a store of one control period per episode
-their buffer's episodes at their own Δt are ``--dt.per period``."""
+"""Values a configuration accepts instead of its own (their buffer's episodes at their own Δt)."""
 
 TIME_FIELDS = {"dt.fixed", "dt.low", "dt.high", "dt.curriculum_high"}
 

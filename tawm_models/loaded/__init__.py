@@ -1,9 +1,6 @@
-"""One model interface for every evaluation: :func:`load` a checkpoint of any kind
-(time-aware or fixed-Δt TD-MPC2, MTS3) as a :class:`LoadedModel`; Δt travels as a
-:class:`Period` (stride and seconds); :func:`fixed_modes` and :func:`whole_multiple` are the
-direct/adjusted rule and the whole-multiple test, written once. :mod:`.describe` reads a
-checkpoint's kind and Δt without building it; :mod:`.planning` gives the planning model of a
-closed-loop controller mode."""
+"""One model interface for every evaluation: :func:`load` a checkpoint of any kind as a
+:class:`LoadedModel`; Δt travels as a :class:`Period`; the direct/adjusted rule and the
+whole-multiple test are written once (:mod:`.periods`)."""
 
 from __future__ import annotations
 

@@ -1,6 +1,4 @@
-"""Δt as models see it: a stride with its seconds (:class:`Period`), the whole-multiple test
-(:func:`whole_multiple`, one tolerance) and the rule of a fixed-Δt model's modes at a Δt
-(:func:`fixed_modes`: direct, and adjusted = n applications by :func:`adjusted_steps`)."""
+"""Δt as models see it (:class:`Period`), the whole-multiple test and a fixed-Δt model's modes."""
 
 from __future__ import annotations
 
@@ -50,9 +48,7 @@ def divides(dt: float | Period, train_dt: float) -> bool:
 
 
 def adjusted_steps(dt: float | Period, train_dt: float, rule: str = "round") -> int:
-    """Applications of a fixed-Δt model per step of ``dt`` in the adjusted mode: round,
-    max(1, round(Δt/Δt_train)), or ceil, ⌈Δt/Δt_train⌉ (the authors' planner); both give n
-    at Δt = n·Δt_train."""
+    """Applications per step of ``dt`` in the adjusted mode: round, or ceil (the authors' planner)."""
     ratio = seconds_of(dt) / train_dt
     if check_rule(rule) == "ceil":
         return whole_multiple(dt, train_dt) or max(1, math.ceil(ratio))
