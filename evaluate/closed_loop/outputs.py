@@ -21,8 +21,7 @@ def _with_aliases(plan, results: list[dict]) -> list[dict]:
 
 
 def _length(cfg) -> str:
-    decisions = getattr(cfg, "decisions", 0)
-    return f"max({decisions} decisions, {cfg.episode_length:g} s)" if decisions else f"{cfg.episode_length:g} s"
+    return f"max({cfg.decisions} decisions, {cfg.episode_length:g} s)" if cfg.decisions else f"{cfg.episode_length:g} s"
 
 
 def settings_line(cfg, plan) -> str:

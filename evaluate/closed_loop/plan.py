@@ -86,7 +86,7 @@ def read_model(arg: str) -> ModelEntry:
 def _check_numbers(cfg) -> None:
     if cfg.episodes < 1 or not cfg.seeds or cfg.paper_steps < 1:
         raise UserError("--episodes and --paper-steps must be at least 1 and --seeds must name a seed")
-    if getattr(cfg, "decisions", 0) < 0:
+    if cfg.decisions < 0:
         raise UserError(f"--decisions must be >= 0 (got {cfg.decisions})")
     if cfg.last_k < 1:
         raise UserError(f"--last-k must be at least 1 (got {cfg.last_k})")
@@ -176,7 +176,7 @@ def _model_specs(m: ModelEntry, cfg, control_dt: float, plan: Plan) -> list[tupl
 def episode_duration(cfg, control_dt: float) -> float:
     """An episode's simulated seconds under protocol ours: --episode-length, or --decisions periods
     when they last longer."""
-    return max(cfg.episode_length, getattr(cfg, "decisions", 0) * control_dt)
+    return max(cfg.episode_length, cfg.decisions * control_dt)
 
 
 def plan_cells(cfg) -> Plan:

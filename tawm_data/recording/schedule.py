@@ -17,7 +17,6 @@ import numpy as np
 from tawm_data.common.errors import UserError
 
 SCHEDULES = ("mixed", "aligned", "loguniform", "grid", "fixed", "period")
-PERIOD_DRAWS = ("loguniform", "uniform", "choice")
 WHOLE_PERIODS = ("fixed", "grid", "period")
 """Schedules whose episodes are whole control periods, so a length in decisions means something."""
 GRID_MS = (0.5, 1.0, 2.5, 5.0, 10.0, 12.5, 20.0, 25.0, 30.0, 50.0)  # 25 ms: the fixed-Δt baseline (docs/design.md §1)
@@ -88,6 +87,8 @@ def aligned_periods(physics_dt: float, max_hold: float) -> list[int]:
 
 def draw_holds(kind: str, n_steps: int, physics_dt: float, max_hold: float, rng: np.random.Generator) -> tuple[np.ndarray, str]:
     """Hold lengths in physics steps summing to ``n_steps``, and the episode's schedule label."""
+    if kind == "period":  # its length follows from the period it draws
+        raise UserError("the period schedule draws its episode's length: call episode_holds")
     if kind not in SCHEDULES:
         raise UserError(f"unknown schedule {kind!r}: use one of {', '.join(SCHEDULES)}")
     k_max = max(1, int(round(max_hold / physics_dt)))

@@ -17,8 +17,8 @@ class DtSampler:
 
     Continuous draws are snapped to the nearest (in log Δt) multiple of h that has exact data for
     the sequences asked for; a ``choice`` or ``fixed`` value without data is refused instead.
-    ``per`` is ``sample`` (a Δt per training sample) or ``episode`` (one per episode, as the
-    paper's Algorithm 1 draws one per collected episode).
+    ``per`` is ``sample`` (a Δt per training sample), ``episode`` (one drawn per episode, as the
+    paper's Algorithm 1) or ``period`` (each episode's own recorded control period).
     """
 
     kind: str

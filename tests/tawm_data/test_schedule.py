@@ -38,6 +38,8 @@ def test_fixed_refuses_a_period_that_is_not_a_multiple_of_h():
         draw_holds("fixed", 100, H, 0.0012, np.random.default_rng(0))
     with pytest.raises(UserError, match="unknown schedule"):
         draw_holds("sometimes", 100, H, 0.05, np.random.default_rng(0))
+    with pytest.raises(UserError, match="call episode_holds"):  # not mixed holds under a period label
+        draw_holds("period", 100, H, 0.05, np.random.default_rng(0))
 
 
 def _spaced_sequences(holds: np.ndarray, k: int, length: int = 3) -> int:

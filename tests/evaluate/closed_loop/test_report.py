@@ -36,7 +36,7 @@ def test_settings_line_names_mppi_only_when_it_ran():
 
     plan = SimpleNamespace(physics_dt=0.0005)
     cfg = lambda controllers, **m: SimpleNamespace(  # noqa: E731
-        mppi=MPPIConfig(**m), protocol="ours", episode_length=2.5, episodes=20, seeds=[2, 3], controllers=controllers)
+        mppi=MPPIConfig(**m), protocol="ours", episode_length=2.5, decisions=0, episodes=20, seeds=[2, 3], controllers=controllers)
     assert "MPPI" not in settings_line(cfg(["policy", "expert"]), plan)
     line = settings_line(cfg(["mppi"], iterations=2, prior_coef=300.0, prior_mean_traj=True), plan)
     assert "MPPI 2 iterations" in line and "prior-coef 300" in line and "prior mean trajectory" in line
