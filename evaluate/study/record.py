@@ -44,18 +44,19 @@ def _pack(target: Path, entries: dict[str, bytes]) -> None:
                 tar.addfile(info, io.BytesIO(entries[name]))
 
 
-def _unpack(record: Path) -> dict[str, bytes]:
-    """Every packed entry of a record (name -> bytes); a record written before packing keeps its
-    ``cells/`` and ``files/`` folders, which are read as they are."""
+def _unpack(record: Path, markers: bool) -> dict[str, bytes]:
+    """A record's packed markers (``markers``) or kept files (name -> bytes); a record written
+    before packing keeps its ``cells/`` and ``files/`` folders, which are read as they are."""
+    folder = "cells" if markers else "files"
     out: dict[str, bytes] = {}
     for archive in sorted(record.glob("*.tar.xz")):
-        with tarfile.open(archive, "r:xz") as tar:
-            for member in tar.getmembers():
-                out[member.name] = tar.extractfile(member).read()
-    for folder in ("cells", "files"):
-        for f in (record / folder).rglob("*") if (record / folder).is_dir() else ():
-            if f.is_file():
-                out.setdefault(f.relative_to(record).as_posix(), f.read_bytes())
+        if (archive.name == "cells.tar.xz") == markers:
+            with tarfile.open(archive, "r:xz") as tar:
+                for member in tar.getmembers():
+                    out[member.name] = tar.extractfile(member).read()
+    for f in (record / folder).rglob("*") if (record / folder).is_dir() else ():
+        if f.is_file():
+            out.setdefault(f.relative_to(record).as_posix(), f.read_bytes())
     return out
 
 
@@ -134,7 +135,7 @@ def read_record(record: Path, out: Path, data: Path, profile: Profile) -> dict[s
     if (manifest["out"], manifest["data"]) != (str(out), str(data)):
         raise UserError(f"--restore {record}: its cells name --out {manifest['out']} --data {manifest['data']} "
                         "in their arguments: pass those to continue it")
-    markers, packed = {}, _unpack(record)
+    markers, packed = {}, _unpack(record, markers=True)
     for name, entry in manifest["cells"].items():
         if not (out / "cells" / marker_file(name)).exists():
             markers[name] = {**json.loads(packed[f"cells/{marker_file(name)}"]), "restored_from": str(record),
@@ -145,7 +146,7 @@ def read_record(record: Path, out: Path, data: Path, profile: Profile) -> dict[s
 def restore(record: Path, out: Path, markers: dict[str, dict]) -> None:
     """Write ``read_record``'s markers and their kept files into ``out``."""
     (out / "cells").mkdir(parents=True, exist_ok=True)
-    packed = _unpack(record) if markers else {}
+    packed = _unpack(record, markers=False) if markers else {}
     for name, marker in markers.items():
         for rel in marker["kept"]:
             (out / rel).parent.mkdir(parents=True, exist_ok=True)

@@ -61,7 +61,7 @@ def test_the_record_has_every_finished_cell_and_no_checkpoint_or_store(published
     record = res["record"]
     manifest = json.loads((record / "record.json").read_text())
     assert set(manifest["cells"]) == set(res["status"])
-    packed = _unpack(record)
+    packed = {**_unpack(record, markers=True), **_unpack(record, markers=False)}
     assert not [n for n in packed if n.endswith(".pt") or ".zarr" in n]
     assert "files/runs/tawm-euler-lever-pull-v3-seed0/metrics.csv" in packed
     assert {p.name for p in record.iterdir()} == {"record.json", "cells.tar.xz", *(f"{d}.tar.xz" for d in
@@ -144,7 +144,7 @@ def test_the_committed_record_is_the_default_profiles():
     planned = {c.name: c.digest for c in plan(DEFAULT, Path(manifest["out"]), Path(manifest["data"]))}
     assert manifest["profile"] == "default" and manifest["cells"]
     assert {n: e["digest"] for n, e in manifest["cells"].items()} == {n: planned.get(n) for n in manifest["cells"]}
-    packed = _unpack(record.parent)
+    packed = _unpack(record.parent, markers=True)
     for name in manifest["cells"]:
         assert f"cells/{marker_file(name)}" in packed
 
