@@ -1,4 +1,4 @@
-"""The study's entry point: ``python -m evaluate.study --profile smoke|default|paper``."""
+"""The study's entry point: ``python -m evaluate.study --profile smoke|default|paper-regime|paper``."""
 
 from __future__ import annotations
 

@@ -14,8 +14,8 @@ class StudyConfig:
     curves) and write its tables, figures and report.md answering the paper's three questions."""
 
     profile: str = "default"
-    """smoke (minutes: checks the pipeline), default (the committed answer; tens of CPU-hours, see the README)
-    or paper (the paper's nine tasks: a GPU or a Dask cluster)."""
+    """smoke (minutes), default (control periods 1–50 ms; tens of CPU-hours), paper-regime (10–500 ms,
+    the paper's claim) or paper (its nine tasks: a GPU or a Dask cluster)."""
     out: Path | None = None
     """Results folder (default: results/study-<profile>). Finished cells in it are never rerun."""
     data: Path | None = None
@@ -43,6 +43,9 @@ class StudyConfig:
     """Print every cell and its state and exit, running nothing: the finished and unavailable cells,
     then those to run (todo, or recompute: a restored input whose left-out files a later cell
     needs) numbered in the order they would start, then what is left priced."""
+    only: tuple[str, ...] = ()
+    """Run only the cells whose names match one of these globs (e.g. '*fixed-25ms/*/seed0') and the
+    cells they need; the others are reported not run. Empty: every cell."""
     progress: bool = True
     """Show a progress bar over cells."""
 

@@ -4,6 +4,7 @@ report from whatever finished."""
 
 from __future__ import annotations
 
+import fnmatch
 import json
 import os
 import time
@@ -105,6 +106,11 @@ def execute(cells: list[Cell], cfg: StudyConfig, cells_dir: Path, status: dict[s
     from tawm_data.common.executors import executor
 
     todo = in_order_of_need(still_to_run(cells, status), status)
+    if cfg.only:
+        wanted = selected(cells, cfg.only)
+        for c in [c for c in todo if c.name not in wanted]:
+            status[c.name] = not_reached(c, status, f"outside --only {' '.join(cfg.only)}")
+            todo.remove(c)
     # No more in flight than there are workers: a process pool moves a queued cell into its call
     # queue at once, where cancel() cannot take it back, so a deeper window let every queued cell
     # (each up to a half-hour train) start after --stop-after.
@@ -148,6 +154,21 @@ def execute(cells: list[Cell], cfg: StudyConfig, cells_dir: Path, status: dict[s
     for c in todo:
         status[c.name] = not_reached(c, status, f"--stop-after {cfg.stop_after:g}s reached; rerun to continue")
     return ran
+
+
+def selected(cells: list[Cell], patterns: tuple[str, ...]) -> set[str]:
+    """Names of the cells matching any glob in ``patterns`` and every cell they need."""
+    deps = {c.name: c.deps for c in cells}
+    wanted = {c.name for c in cells if any(fnmatch.fnmatchcase(c.name, p) for p in patterns)}
+    if not wanted:
+        raise UserError(f"--only {' '.join(patterns)} matches no cell: --list prints every cell's name")
+    stack = list(wanted)
+    while stack:
+        for d in deps[stack.pop()]:
+            if d not in wanted:
+                wanted.add(d)
+                stack.append(d)
+    return wanted
 
 
 def listing(cells: list[Cell], status: dict[str, dict]) -> str:
@@ -244,9 +265,14 @@ def run(cfg: StudyConfig, profile: Profile | None = None) -> dict:
     restored = read_record(cfg.restore, out, data, profile) if cfg.restore is not None else {}
     status = initial_status(cells, {**restored, **read_markers(out / "cells", cells)})
     revive(cells, status)
+    if cfg.only:
+        wanted = selected(cells, cfg.only)  # checked before anything is written
+        shown = [c for c in cells if c.name in wanted or status[c.name]["status"] in FINISHED]
+    else:
+        shown = cells
     if cfg.list:
-        print(listing(cells, status))
-        print(remaining(cells, status, cfg.workers))
+        print(listing(shown, status))
+        print(remaining(shown, status, cfg.workers))
         return {"status": status, "executed": 0}
     if not cfg.scheduler:
         from tawm_models.device import resolve_device

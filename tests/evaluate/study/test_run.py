@@ -16,6 +16,7 @@ from evaluate.study import runner
 from evaluate.study.cells import STAGES, STUDY_VERSION
 from evaluate.study.config import StudyConfig
 from evaluate.study.profiles import SMOKE, Variant
+from tawm_data.common.errors import UserError
 
 BAD = Variant("fixed-bad", ("--model", "fixed", "--dt.fixed", "25ms", "--updates", "0"), "baseline", 25.0)
 FUTURE = Variant("tawm-future", ("--model", "tawm", "--no-such-option", "1"), "time-aware",
@@ -244,3 +245,17 @@ def test_no_more_cells_are_in_flight_than_workers(tmp_path, monkeypatch):
     cfg = StudyConfig(profile="smoke", out=tmp_path, device="cpu", progress=False, workers=2)
     assert runner.execute(cells, cfg, cells_dir, status) == 6
     assert busiest[0] == 2
+
+
+def test_only_runs_the_matching_cells_and_what_they_need(tmp_path, capsys):
+    cfg = StudyConfig(profile="smoke", out=tmp_path / "out", data=tmp_path / "data", device="cpu", progress=False,
+                      only=("spectral/*",))
+    runner.run(dataclasses.replace(cfg, list=True), _profile(bad=False))
+    listed = capsys.readouterr().out
+    assert "collect/lever-pull-v3" in listed and "spectral/lever-pull-v3" in listed and "train/" not in listed
+    states = _states(runner.run(cfg, _profile(bad=False)))
+    ran = {n for n, s in states.items() if s == "done"}
+    assert ran == {n for n in states if n.startswith(("collect/", "spectral/"))} and ran
+    assert {states[n] for n in states if n.startswith("train/")} <= {"not run", "unavailable"}
+    with pytest.raises(UserError, match="matches no cell"):
+        runner.run(dataclasses.replace(cfg, only=("nothing/*",)), _profile(bad=False))
