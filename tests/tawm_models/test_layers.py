@@ -5,6 +5,8 @@ from __future__ import annotations
 import pytest
 import torch
 import torch.nn.functional as F
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
 
 from tawm_models.activations import mish, simnorm, symexp, symlog
 from tawm_models.layers import EnsembleMLP, TwoHot, dropout
@@ -19,23 +21,40 @@ def test_symlog_inverts():
 
 
 def test_simnorm_is_groupwise_softmax_with_its_gradient():
+    torch.manual_seed(0)
     x = torch.randn(5, 3, 24, dtype=torch.float64, requires_grad=True)
     ref = torch.softmax(x.unflatten(-1, (3, 8)), -1).flatten(-2)
     assert torch.allclose(simnorm(x, 8), ref, atol=1e-12)
     assert torch.allclose(simnorm(x, 8).unflatten(-1, (3, 8)).sum(-1), torch.ones(5, 3, 3, dtype=torch.float64))
     assert torch.autograd.gradcheck(lambda t: simnorm(t, 8), (x,))
     # Groups far apart: each must still be its own softmax (a row-wide shift made the low group uniform).
-    big = torch.tensor([[1e4, -1e4, 0, 0, 0, 0, 0, 0, 10, 0, 0, 0, 0, 0, 0, 0]], dtype=torch.float32,
-                       requires_grad=True)
-    ref = torch.softmax(big.detach().unflatten(-1, (2, 8)), -1).flatten(-2)
+    big = torch.tensor([[1e4, -1e4, 0, 0, 0, 0, 0, 0, 10, 0, 0, 0, 0, 0, 0, 0]])
+    ref = torch.softmax(big.unflatten(-1, (2, 8)), -1).flatten(-2)
     out = simnorm(big, 8)
     assert torch.allclose(out, ref, atol=1e-7)
     assert out[0, 8] > 0.999
-    w = torch.randn(1, 16)
-    (out * w).sum().backward()
-    ref_x = big.detach().clone().requires_grad_()
-    (torch.softmax(ref_x.unflatten(-1, (2, 8)), -1).flatten(-2) * w).sum().backward()
-    assert torch.allclose(big.grad, ref_x.grad, atol=1e-7)
+
+
+# Multiples of 1/8 up to ±1e4: differences within a group are exact in float32, so only exp, sums and products round.
+_logits = st.one_of(st.integers(-128, 128), st.integers(-80_000, 80_000)).map(lambda k: k / 8)
+_FAR_APART = [1e4, -1e4] + 6 * [0.0] + [10.0] + 15 * [0.0]
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(_logits, min_size=24, max_size=24), st.lists(st.floats(-4, 4, width=32), min_size=24, max_size=24))
+# Far-apart groups, where torch's own float32 softmax gradient is 1.3e-6 from simnorm's.
+@example(_FAR_APART, [-4.0 if i == 8 else 1.7 for i in range(24)])
+def test_simnorm_float32_gradient_is_softmax_gradient_to_rounding(xs, ws):
+    x = torch.tensor([xs], requires_grad=True)
+    w = torch.tensor([ws])
+    (simnorm(x, 8) * w).sum().backward()
+    y = torch.softmax(x.detach().double().unflatten(-1, (3, 8)), -1)
+    wd = w.double().unflatten(-1, (3, 8))
+    exact = (y * (wd - (y * wd).sum(-1, keepdim=True))).flatten(-2)
+    # y·w − y·Σy·w cancels, so float32 errs relative to those terms: ≤ 16·eps to first order (+tiny: subnormals).
+    scale = (y * (wd.abs() + (y * wd.abs()).sum(-1, keepdim=True))).flatten(-2)
+    f32 = torch.finfo(torch.float32)
+    assert ((x.grad.double() - exact).abs() <= 16 * f32.eps * scale + f32.tiny).all()
 
 
 def test_mish_matches_torch_and_its_gradient():
