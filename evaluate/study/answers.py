@@ -19,8 +19,9 @@ RULES = {
           "worse side. How far the model falls from its own {ref:g} ms figure is reported beside the verdict, not in it.",
     "q2": "At each control period the time-aware model is **better** or **worse** than a baseline where their 95 % "
           "intervals do not overlap, otherwise **indistinguishable**.",
-    "q3": "**Yes** when the time-aware model needs more updates than the baseline to come within 10 % of the best "
-          "value either reaches on its learning curve.",
+    "q3": "**Yes** when the time-aware model needs more data than the baseline to reach its own plateau: the first "
+          "point of its curve whose 95 % interval overlaps that of its best point. Data is counted in training episodes "
+          "(the curve over store size) and in updates (the curve over training on the whole store).",
 }
 """One rule per question, the same for every metric (the report states them once, at the top)."""
 MIN_DISTINCT = 4
@@ -194,40 +195,47 @@ def q2_answer(m: dict, primary: str) -> str | None:
 
 
 
-def first_reaching(curve: pd.Series, target: float, higher_is_better: bool) -> int | None:
-    hit = curve[curve >= target] if higher_is_better else curve[curve <= target]
-    return int(hit.index.min()) if len(hit) else None
+def plateau(curve: pd.DataFrame, higher_is_better: bool):
+    """The first x whose interval overlaps that of the curve's best point (x: the index)."""
+    best = curve.value.idxmax() if higher_is_better else curve.value.idxmin()
+    lo = curve.ci_low.fillna(curve.value)
+    hi = curve.ci_high.fillna(curve.value)
+    reached = curve.index[(lo <= hi[best]) & (hi >= lo[best])]
+    return reached.min(), best
 
 
-def q3(curves: pd.DataFrame, primary: str, baseline: str, metric: str, higher_is_better: bool) -> dict | None:
-    """Updates each model needs to come within 10 % of the best value either reaches."""
-    sel = curves[curves.metric == metric] if len(curves) else curves
-    curve = {v: sel[sel.variant == v].set_index("update").value.sort_index() for v in (primary, baseline)}
-    if any(s.index.nunique() < 2 for s in curve.values()):
+def q3(curves: pd.DataFrame, primary: str, baseline: str, metric: str | None, higher_is_better: bool,
+       x: str = "update", model: str = "variant") -> dict | None:
+    """The data (``x``: updates or training episodes) each model needs to reach its own plateau."""
+    if curves.empty:
         return None
-    best = max(s.max() for s in curve.values()) if higher_is_better else min(s.min() for s in curve.values())
-    if higher_is_better and best <= 0:
-        return {"verdict": "uninformative", "best": best, "reach": {}, "last": {}}
-    target = 0.9 * best if higher_is_better else 1.1 * best
-    reach = {v: first_reaching(s, target, higher_is_better) for v, s in curve.items()}
-    more = reach[primary] is None or (reach[baseline] is not None and reach[primary] > reach[baseline])
-    return {"verdict": "yes" if more else "no", "best": best, "reach": reach,
-            "last": {v: int(s.index.max()) for v, s in curve.items()}}
+    sel = curves[curves.metric == metric] if metric is not None else curves
+    curve = {v: sel[sel[model] == v].set_index(x).sort_index() for v in (primary, baseline)}
+    if any(c.index.nunique() < 2 for c in curve.values()):
+        return None
+    if higher_is_better and all((c.value <= 0).all() for c in curve.values()):
+        return {"verdict": "uninformative", "x": x}
+    reach = {v: plateau(c, higher_is_better) for v, c in curve.items()}
+    return {"verdict": "yes" if reach[primary][0] > reach[baseline][0] else "no", "x": x, "baseline": baseline,
+            "reach": {v: int(r) for v, (r, _) in reach.items()},
+            "best": {v: curve[v].loc[b] for v, (_, b) in reach.items()}}
+
+
+UNITS = {"update": "updates", "train_episodes": "training episodes"}
 
 
 def _reached(v: dict, variant: str) -> str:
-    r = v["reach"].get(variant)
-    return f"after {r:,} updates" if r is not None else f"not within its {v['last'][variant]:,} updates"
+    b = v["best"][variant]
+    return f"{variant} reaches its plateau ({fmt(b)}) at {v['reach'][variant]:,} {UNITS[v['x']]}"
 
 
-def q3_detail(v: dict | None, what: str, primary: str, baseline: str, batch: int) -> str | None:
+def q3_detail(v: dict | None, what: str, primary: str, baseline: str, note: str = "") -> str | None:
     if v is None:
         return None
     if v["verdict"] == "uninformative":
-        return f"Not answered by {what}: 0 at every checkpoint of {primary} and {baseline}."
-    return (f"{'Yes' if v['verdict'] == 'yes' else 'No'} by {what}: within 10 % of the best either reaches "
-            f"({v['best']:.3g}), {primary} gets there {_reached(v, primary)}, {baseline} {_reached(v, baseline)} "
-            f"({batch} sequences per update).")
+        return f"Not answered by {what}: 0 at every point of {primary} and {baseline}."
+    return (f"{'Yes' if v['verdict'] == 'yes' else 'No'} by {what}: {_reached(v, primary)}, "
+            f"{_reached(v, baseline)}{note}.")
 
 
 def q3_answer(found: dict[str, dict | None], primary: str, baseline: str) -> str | None:
@@ -235,9 +243,9 @@ def q3_answer(found: dict[str, dict | None], primary: str, baseline: str) -> str
     if head is None:
         return None
     here = {w: v for w, v in found.items() if v is not None and v["verdict"] in ("yes", "no")}
-    parts = "; ".join(f"by {w} {primary} gets within 10 % of the best value {_reached(v, primary)}, {baseline} "
-                      f"{_reached(v, baseline)}" for w, v in here.items())
-    return f"{head}: {parts}."
+    parts = "; ".join(f"by {w}, {v['reach'][primary]:,} {UNITS[v['x']]} against {v['baseline']}'s "
+                      f"{v['reach'][v['baseline']]:,}" for w, v in here.items())
+    return f"{head} (the data {primary} needs to reach its own plateau): {parts}."
 
 
 def trend(ours: dict[float, float], theirs: dict[float, float]) -> str:

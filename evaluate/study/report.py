@@ -106,9 +106,12 @@ def render(profile: Profile, t: dict[str, pd.DataFrame], missing: dict[str, list
     p, b, ref = profile.primary, profile.reference_baseline, profile.reference_dt_ms
     m = _metrics(profile, t)
     q1 = {w: answers.q1(vs.get(b, pooled), p, b, ref, hib) for w, (vs, pooled, hib, _) in m.items()}
-    curves = t["learning_curves"]
-    q3 = {"one-step error": answers.q3(curves, p, b, "one_step_error", False),
-          "success": answers.q3(curves, p, b, tables.HEADLINE, True)}
+    curves, sizes = t["learning_curves"], t.get("store_size", pd.DataFrame())
+    q3 = {f"one-step error at {ref:g} ms over updates": answers.q3(curves, p, b, "one_step_error", False),
+          f"success at {ref:g} ms over updates": answers.q3(curves, p, b, tables.HEADLINE, True)}
+    size_baseline = next((m for m in sections.size_models(profile).values() if m != p), None)
+    if size_baseline is not None:
+        q3["success over store size"] = answers.q3(sizes, p, size_baseline, None, True, "train_episodes", "model")
     batch = int(setup.arg(profile.train_args, "--batch-size", 256))
     q2_line = answers.q2_answer(m, p)
     lines = [f"# Study `{profile.name}`: does a time-aware world model hold up when the control period changes?", "",
@@ -130,8 +133,9 @@ def render(profile: Profile, t: dict[str, pd.DataFrame], missing: dict[str, list
     lines += ["", "All models, both steppings: ![success against control period](figures/success_vs_dt.png)", "",
               "![error against control period](figures/error_vs_dt.png)", ""]
     lines += [f"## 3. {QUESTIONS['q3']}", ""]
-    lines += ["- " + _missing(answers.q3_detail(v, f"{w} at {ref:g} ms", p, b, batch), missing["curves"])
-              for w, v in q3.items()]
+    lines += ["- " + _missing(answers.q3_detail(v, w, p, b, "" if "store" in w else f" ({batch} sequences per update)"),
+                              missing["sizes" if "store" in w else "curves"]) for w, v in q3.items()]
+    lines += sections.store_size_lines(sizes)
     lines += ["", sections.checkpoint_note(t, p, ref), "", "![learning curves](figures/learning_curves.png)", "",
               "Every checkpoint's values: [learning_curves.csv](appendix/learning_curves.csv).", ""]
     lines += _paper_section(profile, t["paper"], missing["paper"])
@@ -289,6 +293,8 @@ def missing_cells(cells: list[Cell], status: dict[str, dict], profile: Profile) 
         "paper": names(lambda c: c.stage == "closed_loop" and c.facts.get("protocol") == "tawm-paper"
                        and c.facts.get("variant") in core | {profile.rk4}),
         "time_consistency": names(lambda c: c.facts.get("variant") in profile.time_consistency),
+        "sizes": names(lambda c: c.stage == "closed_loop" and c.facts.get("protocol") == "ours" and final(c)
+                       and c.facts.get("variant") in sections.size_models(profile)),
     }
 
 
@@ -307,7 +313,8 @@ def build_tables(cells: list[Cell], status: dict[str, dict], profile: Profile) -
             "learning_curves": tables.learning_curves(pe, episodes, profile.reference_dt_ms),
             "paper": paper_table(tables.success(episodes, "success_final"), profile, success),
             "protocol_check": sections.protocol_check(episodes, profile),
-            "spectral": spectrum.spectral_rows(cells, status)}
+            "spectral": spectrum.spectral_rows(cells, status),
+            "store_size": tables.store_size(episodes, sections.size_points(profile))}
 
 
 def write_report(out: Path, profile: Profile, cells: list[Cell], status: dict[str, dict], cfg, wall_s: float) -> dict:

@@ -171,3 +171,36 @@ def appendix_tables(t: dict[str, pd.DataFrame]) -> dict[str, pd.DataFrame]:
             "cells": t["cells"].drop(columns=["argv"], errors="ignore")}  # arguments: tables/cells.csv, the record
 
 
+
+
+def size_points(profile: Profile) -> dict[str, tuple[str, int]]:
+    """Question 3's curve over store size: each variant of it → (the model it repeats, training
+    episodes); the model itself trains on its store's whole training split."""
+    from tawm_models.config import TrainConfig
+
+    subsets = [v for v in profile.variants if v.subset_of]
+    by_name = {v.name: v for v in profile.variants}
+    points = {v.name: (v.subset_of, int(setup.arg(v.train_args, "--train-episodes"))) for v in subsets}
+    for base in {v.subset_of for v in subsets}:
+        store = by_name[base].store
+        args = profile.collect_args if store == "main" else profile.stores[store]
+        points[base] = (base, round(TrainConfig.split_fractions[0] * int(setup.arg(args, "--episodes"))))
+    return points
+
+
+def size_models(profile: Profile) -> dict[str, str]:
+    return {v: m for v, (m, _) in size_points(profile).items()}
+
+
+def store_size_lines(sizes: pd.DataFrame) -> list[str]:
+    """The curve over store size as a table: models as rows, training episodes as columns."""
+    if sizes.empty:
+        return []
+    cells = sizes.assign(cell=[answers.fmt(r) for _, r in sizes.iterrows()])
+    out = cells.pivot_table(index="model", columns="train_episodes", values="cell", aggfunc="first").fillna("—")
+    out.columns = [f"{c} episodes" for c in out.columns]
+    out.index.name = "model \\ training episodes"
+    periods = ", ".join(sorted(set(sizes.periods_ms)))
+    return ["", f"Success at any step against the store's size (our stepping, pooled over control periods {periods} ms; "
+            "the same validation and test episodes at every size; 95 % intervals over training seeds, then episodes):",
+            "", out.to_markdown(), ""]

@@ -245,3 +245,31 @@ def learning_curves(pe: pd.DataFrame, episodes: pd.DataFrame, dt_ms: float) -> p
     suc = suc[np.isclose(suc.dt_ms.astype(float), dt_ms)]
     suc = best_mode(suc, False, ("update",)).assign(metric=HEADLINE)
     return pd.concat([err, suc.drop(columns=["protocol", "n"])], ignore_index=True)
+
+
+def store_size(episodes: pd.DataFrame, sizes: dict[str, tuple[str, int]]) -> pd.DataFrame:
+    """Success at any step (protocol ours, selected checkpoints) of each model against its training
+    episodes: ``sizes`` maps a variant to (the model it repeats, its training episodes). Pooled over
+    the control periods every size of a model was run at, each at its better mode."""
+    cols = ["model", "train_episodes", "periods_ms", "value", "ci_low", "ci_high", "n_seeds", "n_tasks", "n"]
+    if episodes.empty:
+        return pd.DataFrame(columns=cols)
+    ep = episodes[(episodes.protocol == "ours") & episodes.final.astype(bool) & episodes.variant.isin(list(sizes))]
+    ep = ep.assign(mode=ep["mode"].fillna("").replace("", "own"))
+    rows = []
+    for model in sorted({m for m, _ in sizes.values()}):
+        mine = ep[ep.variant.isin([v for v, (m, _) in sizes.items() if m == model])]
+        if mine.empty:
+            continue
+        per = mine.groupby("variant").dt_ms.apply(lambda d: frozenset(np.round(d.astype(float), 6)))
+        common = sorted(frozenset.intersection(*per))
+        mine = mine[np.isin(np.round(mine.dt_ms.astype(float), 6), common)]
+        means = mine.groupby(["variant", "dt_ms", "mode"])[HEADLINE].mean().reset_index()
+        best = means.sort_values([HEADLINE, "mode"], ascending=[False, False]).drop_duplicates(["variant", "dt_ms"])
+        mine = mine.merge(best[["variant", "dt_ms", "mode"]], on=["variant", "dt_ms", "mode"])
+        pooled = success(mine.assign(dt_ms=0.0, mode="own"))
+        for r in pooled.itertuples():
+            rows.append({"model": model, "train_episodes": sizes[r.variant][1], "periods_ms": " ".join(f"{d:g}" for d in common),
+                         "value": r.value, "ci_low": r.ci_low, "ci_high": r.ci_high, "n_seeds": r.n_seeds,
+                         "n_tasks": r.n_tasks, "n": r.n})
+    return pd.DataFrame(rows, columns=cols).sort_values(["model", "train_episodes"]).reset_index(drop=True)

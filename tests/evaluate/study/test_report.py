@@ -33,7 +33,7 @@ def _tables(success: dict, error: dict, curves: pd.DataFrame | None = None, pape
             "paper": paper_table(success_table, profile), "cells": pd.DataFrame(columns=["cell", "status", "error"])}
 
 
-NONE_MISSING = {k: [] for k in ("control", "prediction", "curves", "paper", "time_consistency")}
+NONE_MISSING = {k: [] for k in ("control", "prediction", "curves", "paper", "time_consistency", "sizes")}
 FLAT = {"tawm-euler": {5: .8, 25: .8, 50: .8}, "fixed-25ms": {5: .5, 25: .8, 50: .2},
         "fixed-5ms": {5: .8, 25: .3, 50: .1}, "fixed-50ms": {5: .1, 25: .3, 50: .8}}
 ERR = {"tawm-euler": {5: 1.0, 25: 1.0, 50: 1.0}, "fixed-25ms": {5: 2.0, 25: 1.0, 50: 0.5},
@@ -99,11 +99,29 @@ def _curves(reach_p: int, reach_b: int) -> pd.DataFrame:
 
 def test_question_three_follows_the_learning_curves():
     md = render(SMOKE, _tables(FLAT, ERR, _curves(1000, 2000)), NONE_MISSING)
-    line = _lines(md, "- No by one-step error at 25 ms")[0]
-    assert "tawm-euler gets there after 1,000 updates, fixed-25ms after 2,000 updates (8 sequences per update)" in line
-    assert "* No:" in _answer(md, 3)
+    line = _lines(md, "- No by one-step error at 25 ms over updates")[0]
+    assert ("tawm-euler reaches its plateau (1 (no interval)) at 1,000 updates, fixed-25ms reaches its plateau "
+            "(1 (no interval)) at 2,000 updates (8 sequences per update)") in line
+    assert "* No (the data tawm-euler needs to reach its own plateau): by one-step error" in _answer(md, 3)
     md = render(SMOKE, _tables(FLAT, ERR, _curves(3000, 1000)), NONE_MISSING)
-    assert _lines(md, "- Yes by one-step error at 25 ms") and "* Yes:" in _answer(md, 3)
+    assert _lines(md, "- Yes by one-step error at 25 ms over updates") and "* Yes (" in _answer(md, 3)
+
+
+def test_a_plateau_is_the_first_point_inside_the_best_points_interval():
+    from evaluate.study.answers import q3
+
+    def curve(v, xs):
+        return [{"model": v, "train_episodes": n, "value": x, "ci_low": x - w, "ci_high": x + w}
+                for n, (x, w) in zip((19, 38, 75, 150), xs, strict=True)]
+
+    # the time-aware model wiggles inside its intervals from 38 episodes on; the baseline climbs to 150
+    sizes = pd.DataFrame(curve("tawm-euler", [(.2, .05), (.75, .1), (.7, .1), (.8, .1)])
+                         + curve("fixed", [(.1, .05), (.3, .05), (.5, .05), (.7, .05)]))
+    found = q3(sizes, "tawm-euler", "fixed", None, True, "train_episodes", "model")
+    assert found["verdict"] == "no" and found["reach"] == {"tawm-euler": 38, "fixed": 150}
+    assert q3(sizes, "fixed", "tawm-euler", None, True, "train_episodes", "model")["verdict"] == "yes"
+    zeros = sizes.assign(value=0.0, ci_low=0.0, ci_high=0.0)
+    assert q3(zeros, "tawm-euler", "fixed", None, True, "train_episodes", "model")["verdict"] == "uninformative"
 
 
 def test_the_selected_and_the_last_checkpoint_are_told_apart():

@@ -35,7 +35,7 @@ def _tables() -> dict:
 
 
 MISSING = {"control": ["closed_loop/ours/lever-pull-v3/fixed-100ms-seed0"], "prediction": [], "curves": [],
-           "paper": [], "time_consistency": []}
+           "paper": [], "time_consistency": [], "sizes": []}
 
 
 def test_the_ablation_table_has_one_row_per_variant_and_says_what_differs():
@@ -100,3 +100,28 @@ def test_two_steppings_at_one_control_period_are_told_apart_by_the_numbers():
     assert "1.00 s against 1.90 s" in line and "even the scripted expert needs 0.45 s against 1.15 s" in line
     other = pd.DataFrame(_ep("tawm-euler", "ours", 0.9, 1.0) + _ep("tawm-euler", "tawm-paper", 0.3, 1.9, "c1"))
     assert "the checkpoints differ" in sections.protocol_sentence(sections.protocol_check(other, DEFAULT), DEFAULT)
+
+
+def test_the_curve_over_store_size_pools_the_periods_every_size_ran_at():
+    from evaluate.study import tables
+
+    points = sections.size_points(PAPER_REGIME)
+    assert points["tawm-euler"] == ("tawm-euler", 150) and points["fixed-25ms-own-store-19ep"] == ("fixed-25ms-own-store", 19)
+    rows = []
+    for variant, succeed in (("tawm-euler", 1.0), ("tawm-euler-19ep", 0.5)):
+        for seed in (0, 1):
+            for dt in ((25.0, 100.0, 200.0, 500.0) if variant == "tawm-euler" else (25.0, 100.0, 200.0)):
+                for e in range(4):
+                    ok = 1.0 if dt == 500.0 else float(e < 4 * succeed)  # 500 ms: the full store only, left out
+                    rows.append({"variant": variant, "role": "time-aware", "mode": "", "dt_ms": dt, "paper_dt_ms": None,
+                                 "protocol": "ours", "final": True, "task": "lever-pull-v3", "seed": seed,
+                                 "eval_seed": 2, "update": None, tables.HEADLINE: ok})
+    sizes = tables.store_size(pd.DataFrame(rows), points)
+    assert list(sizes.train_episodes) == [19, 150] and set(sizes.periods_ms) == {"25 100 200"}
+    assert list(sizes.value) == [0.5, 1.0] and list(sizes.n) == [24, 24]
+    md = render(PAPER_REGIME, {**_tables(), "store_size": sizes}, MISSING)
+    after = md[md.index("against the store's size"):].splitlines()
+    row = next(line for line in after if line.startswith("| tawm-euler "))
+    small, full = (c.strip() for c in row.split("|")[2:4])
+    assert small.startswith("0.5 [") and small != "0.5 [0.5, 0.5]" and full == "1 [1, 1]"  # episodes resampled
+    assert "pooled over control periods 25 100 200 ms" in md
