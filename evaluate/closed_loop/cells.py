@@ -47,7 +47,7 @@ class Cell:
     device: str = "cpu"
     threads: int = 1
     warmup: int = 0
-    """Zero-action steps at the default Δt before the episode (tawm-paper; the authors' MTS3 protocol)."""
+    """Zero-action steps at the default Δt before the episode (tawm-paper; a paired planner's pairing)."""
 
     def identity(self) -> dict:
         """The fields that determine the result (device and threads do not)."""
@@ -56,7 +56,7 @@ class Cell:
         if not self.warmup:
             d.pop("warmup")  # cells from before the option keep their ids
         d["controller"].pop("checkpoint")  # the file's hash identifies the model, not its path
-        d["controller"].pop("value_checkpoint")  # likewise (an MTS3 cell's hash covers both files)
+        d["controller"].pop("value_checkpoint")  # likewise (a paired cell's hash covers both files)
         if not d["controller"]["adjust"]:
             d["controller"].pop("adjust")  # cells from before the option keep their ids
         if self.controller.kind not in ("mppi",):

@@ -54,7 +54,7 @@ class ClosedLoopConfig:
     adjust: Literal["round", "ceil"] = "round"
     """The adjusted mode's count: round (docs/decisions.md) or ceil (the authors' planner)."""
     mts3: list[str] = field(default_factory=list)
-    """MTS3 checkpoints (PATH or LABEL=PATH) that MPPI plans with (App. D; evaluate.closed_loop.mts3)."""
+    """Checkpoints without heads (MTS3's; PATH or LABEL=PATH) that MPPI plans with (App. D; closed_loop.paired)."""
     mts3_protocol: Literal["adapter", "authors"] = "adapter"
     """adapter: MTS3 on its Δt_train grid (docs/mts3.md); authors: their eval_mts3_multidt.py (tawm-paper)."""
     mts3_value: str | None = None

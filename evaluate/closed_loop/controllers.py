@@ -34,7 +34,7 @@ class ControllerSpec:
     plan_dt: float | None = None
     """MPPI's planning step when it differs from the control period (time-aware only)."""
     value_checkpoint: str = ""
-    """mode mts3: the TD-MPC2 checkpoint whose reward, value and policy MTS3 plans with."""
+    """A paired planner's: the checkpoint whose reward, value and policy it plans with."""
     adjust: str = ""
     """A fixed-Δt model's adjusted-mode rule when not round (ceil: the authors')."""
 
@@ -51,7 +51,7 @@ class ControllerSpec:
 
 
 class MPPIController:
-    """MPPI with a planning model. A model that keeps its own history (MTS3's adapter) is told
+    """MPPI with a planning model. A model that keeps its own history (a paired planner) is told
     the action each environment then holds for the control period (``commit``)."""
 
     def __init__(self, model, cfg: MPPIConfig, n_envs: int, seed: int, device: torch.device,
@@ -61,7 +61,7 @@ class MPPIController:
         self.device, self.latency_s = device, float("nan")
 
     def warm_up(self, observations: list, actions: list) -> None:
-        """Hand a history-keeping model the episode's warm-up (the authors' MTS3 protocol)."""
+        """Hand a history-keeping model the episode's warm-up (a pairing's that has one)."""
         self.planner.model.warm_up(observations, actions)
 
     def act(self, obs: np.ndarray, control_dt: float) -> np.ndarray:

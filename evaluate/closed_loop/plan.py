@@ -11,12 +11,12 @@ from pathlib import Path
 
 from evaluate.closed_loop.cells import Cell, file_sha256
 from evaluate.closed_loop.controllers import ControllerSpec
-from evaluate.closed_loop.mts3 import (
-    authors_cell,
-    check_mts3_args,
-    check_mts3_value,
-    mts3_specs,
-    read_mts3,
+from evaluate.closed_loop.paired import (
+    check_paired_args,
+    check_paired_value,
+    paired_cell,
+    paired_specs,
+    read_paired,
 )
 from evaluate.common.grids import parse_grid
 from tawm_data.common.errors import UserError
@@ -43,9 +43,9 @@ class ModelEntry:
     dt_range: tuple[float, float]
     physics_dt: float
     value: str = ""
-    """An MTS3 planner's TD-MPC2 checkpoint (reward, value, policy); empty for TD-MPC2 models."""
+    """A paired planner's checkpoint of reward, value and policy; empty for a model that has its own."""
     window: int = 0
-    """An MTS3 planner's window H (the authors' protocol warms up for 2·H steps)."""
+    """A paired planner's window H (its pairing's warm-up follows from it)."""
 
 
 @dataclass
@@ -143,7 +143,7 @@ def _tasks(cfg, models: list[ModelEntry]) -> list[str]:
 def _model_specs(m: ModelEntry, cfg, control_dt: float, plan: Plan) -> list[tuple[ControllerSpec, ControllerSpec | None]]:
     """(spec, spec it aliases or None) of a model's controllers at one control period."""
     if m.value:
-        return mts3_specs(m, cfg, control_dt, plan)
+        return paired_specs(m, cfg, control_dt, plan)
     out: list[tuple[ControllerSpec, ControllerSpec | None]] = []
     path = str(m.path)
     if "policy" in cfg.controllers:
@@ -183,11 +183,11 @@ def plan_cells(cfg) -> Plan:
     """Every cell of the run, after checking every argument (UserError on bad input)."""
     _check_numbers(cfg)
     models = [read_model(a) for a in cfg.models]
-    check_mts3_args(cfg)
+    check_paired_args(cfg)
     if cfg.mts3:
         value = read_model(cfg.mts3_value)
-        check_mts3_value(cfg, value)
-        models += [read_mts3(*parse_model(a), value, ModelEntry) for a in cfg.mts3]
+        check_paired_value(cfg, value)
+        models += [read_paired(*parse_model(a), value, ModelEntry) for a in cfg.mts3]
     shas = [m.sha256 for m in models]
     if len(set(shas)) < len(shas):
         raise UserError("the same checkpoint is given twice in --models")
@@ -207,8 +207,8 @@ def plan_cells(cfg) -> Plan:
                 for m in (m for m in models if m.task == task):
                     for spec, alias_of in _model_specs(m, cfg, control_dt, plan):
                         cell = replace(base, controller=spec, checkpoint_sha256=m.sha256)
-                        if spec.mode == "mts3-authors":
-                            cell = authors_cell(cell, m)
+                        if m.value:
+                            cell = paired_cell(cell, m, cfg)
                         if alias_of is None:
                             plan.cells.append(cell)
                         else:

@@ -1,9 +1,8 @@
-"""Models that predict observations themselves (``LoadedModel.latent`` False: MTS3) as predictors
-for ``evaluate.prediction_error`` (the Appendix D protocol).
+"""Models whose rollouts predict observations (``LoadedModel.latent`` False) as predictors for
+``evaluate.prediction_error`` (the Appendix D protocol).
 
-After the context the model asks for (``context_steps``: 2·H observations at its training Δt) it
-predicts open loop in its mode at Δt (m·Δt_train is m applications with the action held;
-round(Δt/Δt_train), noted, when inexact). Only frame errors are scored, at starts whose whole
+After the context the model asks for (``context_steps`` observations at its training Δt) it
+predicts open loop in its mode at Δt. Only frame errors are scored, at starts whose whole
 context is exact data (:meth:`DecodingPredictor.context_mask`).
 """
 
@@ -64,7 +63,8 @@ class DecodingPredictor(ModelPredictor):
             sl = slice(lo, lo + self.batch)
             obs = torch.from_numpy(ds.obs_at(ctx_rows[:, sl], kt).astype(np.float32))
             act_ctx = torch.from_numpy(ds.action[ctx_rows[:-1, sl]])
-            mean = self.model.predict(obs, act_ctx, torch.from_numpy(ds.action[rows[:-1, sl]]), self.mode)
-            preds.append(mean[..., :FRAME_DIM].double().cpu().numpy())
+            states = self.model.rollout(obs, torch.from_numpy(ds.action[rows[:-1, sl]]), period, self.mode,
+                                        act_ctx).states
+            preds.append(states[1:, ..., :FRAME_DIM].double().cpu().numpy())
         pred = np.concatenate(preds, axis=1)
         return Rollout(np.concatenate([ds.frame[start].astype(np.float64)[None], pred], axis=0))

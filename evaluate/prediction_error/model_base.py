@@ -19,7 +19,7 @@ def mode_note(model: LoadedModel, mode: Mode, period: Period) -> str:
     if model.train_dt is None:
         return ""
     parts = [f"train_dt_ms={model.train_dt * 1000:g}"]
-    if model.context_steps(period):
+    if model.context_steps(period) > 1:
         parts.append(f"context {model.context_steps(period)} steps")
     if mode.name == "adjusted":
         parts.append(f"applied {mode.applications}x")

@@ -65,22 +65,23 @@ class LatentModelPredictor(ModelPredictor):
         k = period.k
         rows = sequence_rows(start, k, horizon)
         kk = np.full_like(start, k)
-        z = z0 = self.encode(ds.obs_at(start, kk))
+        obs = torch.as_tensor(ds.obs_at(start, kk), dtype=torch.float32, device=self.device)
+        pred = self.model.rollout(obs[None], torch.as_tensor(ds.action[rows[:-1]], device=self.device), period,
+                                  self.mode)
+        z0 = pred.states[0]
         velocity = z0 - self.encode(ds.obs_at(np.maximum(start - k, ds.starts[ds.episode_of_row[start]]), kk))
         # --readout-anchor start: every frame is read relative to the observed start frame
         offset = ds.frame[start].astype(np.float64) - self.frames(z0) if self.anchor == "start" else 0.0
-        first = self.frames(z) + offset
-        frames, truth_frames, rewards, latent, lat_hold, lat_cv = [first], [first], [], [], [], []
-        for step in range(horizon):
-            a = torch.as_tensor(ds.action[rows[step]], device=self.device)
-            z, r = self.model.step(z, a, period, self.mode)
+        first = self.frames(z0) + offset
+        frames, truth_frames, latent, lat_hold, lat_cv = [first], [first], [], [], []
+        for step, z in enumerate(pred.states[1:]):
             truth = self.encode(ds.obs_at(rows[step + 1], kk))
             frames.append(self.frames(z) + offset)
             truth_frames.append(self.frames(truth) + offset)
-            rewards.append(r.reshape(-1).double().cpu().numpy())
             for out, guess in ((latent, z), (lat_hold, z0), (lat_cv, z0 + (step + 1) * velocity)):
                 out.append(((guess - truth) ** 2).mean(-1).double().cpu().numpy())
-        return Rollout(np.stack(frames), np.stack(rewards), np.stack(latent), readout_truth=np.stack(truth_frames),
+        reward = None if pred.reward is None else pred.reward.double().cpu().numpy()
+        return Rollout(np.stack(frames), reward, np.stack(latent), readout_truth=np.stack(truth_frames),
                        latent_hold_error=np.stack(lat_hold), latent_cv_error=np.stack(lat_cv))
 
 
@@ -185,7 +186,7 @@ def load_models(paths: list[Path], ds: Dataset, device: str, readout: str = "lin
         store_note = check_store(model.info, ds, path, allow_other_store)
         if model.latent:
             pred = LatentModelPredictor(Path(path), model, readout, anchor)
-        else:  # predicts observations itself: no readout
+        else:  # its rollout predicts observations: no readout
             pred = DecodingPredictor(Path(path), model)
         pred.store_note = store_note
         out.append(pred)

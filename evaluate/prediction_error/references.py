@@ -29,7 +29,7 @@ class Rollout:
 
 class Predictor(Protocol):
     name: str
-    kind: str  # "reference", "tawm", "fixed", "mts3"
+    kind: str  # "reference", or the model's kind (a label)
 
     def fit(self, ds: Dataset, train: np.ndarray, ks: list[int]) -> None: ...
 

@@ -109,11 +109,11 @@ def _readout(df: pd.DataFrame) -> list[str]:
         return []
     rows = []
     for m in models.itertuples():
-        if m.kind == "mts3":
-            rows.append({"model": m.model, "train": "n/a", "held-out": "n/a",
-                         "test (H = 0)": "n/a: MTS3 decodes itself and H = 0 is the observed frame (0 by construction)"})
-            continue
         fit = df[(df.model == m.model) & df.metric.str.startswith("readout_") & df.dt_ms.isna()]
+        if not df[df.model == m.model].metric.str.startswith("readout").any():  # it predicted observations
+            rows.append({"model": m.model, "train": "n/a", "held-out": "n/a", "test (H = 0)":
+                         f"n/a: {m.kind.upper()} decodes itself and H = 0 is the observed frame (0 by construction)"})
+            continue
         get = dict(zip(fit.metric, fit.value, strict=True))
         h0 = df[(df.model == m.model) & (df.metric == "frame_rmse") & (df.group == "overall") & (df.horizon == 0)]
         notes = " ".join(fit.note.dropna())

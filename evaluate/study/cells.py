@@ -249,12 +249,12 @@ def _variant_cells(profile: Profile, out: Path, v: Variant, task: str, seed: int
     if v.value_from and value is None:  # the run it plans with is not in this profile: no closed loop
         v = dataclasses.replace(v, closed_loop=False)
     chosen, deps = _controller(profile, out, v, task, seed, final)
-    if v.closed_loop and profile.select_args and v.role != "mts3":
+    if v.closed_loop and profile.select_args and not v.value_from:  # its policy prior is its value run's
         cells.append(Cell(f"select/{v.name}/{task}/seed{seed}", "select", ("--run", str(run_dir), *profile.select_args),
                           runtime=("--no-progress", "--threads", "{threads}"), deps=(train.name,), requires=v.requires,
                           out=str(run_dir / "selection"), facts=facts))
     planner = ("--models", f"{v.name}={chosen}")
-    if value is not None:  # MTS3 dynamics planning with a TD-MPC2 run's reward, value and policy
+    if value is not None:  # its dynamics planning with the value run's reward, value and policy
         value_ckpt, value_deps = _controller(profile, out, value, task, seed, checkpoints(profile, value)[0])
         planner = ("--mts3", f"{v.name}={best}", "--mts3-value", str(value_ckpt))
         deps = (train.name, *value_deps)
@@ -321,7 +321,7 @@ def _controller(profile: Profile, out: Path, v: Variant, task: str, seed: int, f
     select cell chose (profile.select_args), or the final one."""
     ckpts = out / "runs" / f"{v.name}-{task}-seed{seed}" / "checkpoints"
     train = f"train/{v.name}/{task}/seed{seed}"
-    if profile.select_args and v.role != "mts3":
+    if profile.select_args and not v.value_from:
         from evaluate.closed_loop.select import LINK
 
         return ckpts / LINK, (train, f"select/{v.name}/{task}/seed{seed}")

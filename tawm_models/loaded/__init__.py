@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from tawm_models.loaded.base import LoadedModel, Split
+from tawm_models.loaded.base import LoadedModel, Prediction, Split
 from tawm_models.loaded.periods import (
     Mode,
     Period,
@@ -16,7 +16,7 @@ from tawm_models.loaded.periods import (
     whole_multiple,
 )
 
-__all__ = ["LoadedModel", "Mode", "Period", "Split", "adjusted_steps", "divides", "fixed_modes", "load",
+__all__ = ["LoadedModel", "Mode", "Period", "Prediction", "Split", "adjusted_steps", "divides", "fixed_modes", "load",
            "whole_multiple"]
 
 

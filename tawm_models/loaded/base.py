@@ -25,13 +25,21 @@ class Split:
         return cls(*(tuple(int(e) for e in split.get(part, ())) for part in ("train", "val", "test")))
 
 
+@dataclass(frozen=True)
+class Prediction:
+    """``states`` (F+1, B, ·), the start's first, and rewards (F, B) if any."""
+
+    states: torch.Tensor
+    reward: torch.Tensor | None = None
+
+
 class LoadedModel:
     """A checkpoint of any kind, as evaluations use it.
 
     ``kind`` (printable), ``train_dt`` (None for time-aware), ``split``, ``info`` (the
-    checkpoint without weights); ``modes(dt)`` at a Δt, ``encode(obs)``, ``step(z, a, dt, mode)``.
-    Optional: ``context_steps(dt)`` past observations needed before a rollout; ``latent``
-    False for a model that predicts observations itself (``predict``) rather than latents."""
+    checkpoint without weights); ``modes(dt)``, ``context_steps(dt)`` and ``rollout`` for every
+    kind; ``encode(obs)`` and ``step(z, a, dt, mode)`` where ``latent``: its states are latents
+    (read out by the evaluation), else observations."""
 
     kind: str
     train_dt: float | None
@@ -45,13 +53,28 @@ class LoadedModel:
         return [Mode()]
 
     def context_steps(self, dt: float | Period) -> int:
-        """Observations at Δt_train, the start the last, needed before a rollout (0: none)."""
-        return 0
+        """Observations a rollout reads, the start the last, Δt_train apart (1: the start alone)."""
+        return 1
 
     def encode(self, obs: torch.Tensor) -> torch.Tensor:
-        raise NotImplementedError(f"a {self.kind} model has no encoder")
+        raise NotImplementedError(f"a {self.kind} model has no encoder: use rollout")
 
     def step(self, z: torch.Tensor, a: torch.Tensor, dt: float | Period,
              mode: Mode) -> tuple[torch.Tensor, torch.Tensor | None]:
         """The latent after one step of ``dt`` holding ``a`` in ``mode``, and the step's reward."""
-        raise NotImplementedError(f"a {self.kind} model does not step latents")
+        raise NotImplementedError(f"a {self.kind} model does not step latents: use rollout")
+
+    def rollout(self, context: torch.Tensor, actions: torch.Tensor, dt: float | Period, mode: Mode,
+                context_actions: torch.Tensor | None = None) -> Prediction:
+        """Open loop from ``context`` (C, B, D; C-1 ``context_actions``), each of ``actions``
+        (F, B, A) held for ``dt``: here encode, then step."""
+        import torch
+
+        z = self.encode(context[-1])
+        states, rewards = [z], []
+        for a in actions:
+            z, r = self.step(z, a, dt, mode)
+            states.append(z)
+            rewards.append(None if r is None else r.reshape(len(z)))
+        known = rewards and all(r is not None for r in rewards)
+        return Prediction(torch.stack(states), torch.stack(rewards) if known else None)

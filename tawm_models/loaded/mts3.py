@@ -1,6 +1,6 @@
-"""MTS3 checkpoints behind :class:`~tawm_models.loaded.base.LoadedModel`: they predict
-observations themselves (``latent`` False) after a context of 2·H observations at Δt_train;
-at Δt = m·Δt_train a step is m applications with the action held (the paper's Appendix D)."""
+"""MTS3 checkpoints behind :class:`~tawm_models.loaded.base.LoadedModel`: a rollout predicts
+observations (``latent`` False) after a context of 2·H observations at Δt_train; at
+Δt = m·Δt_train a step is m applications with the action held (the paper's Appendix D)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 
 import torch
 
-from tawm_models.loaded.base import LoadedModel
+from tawm_models.loaded.base import LoadedModel, Prediction
 from tawm_models.loaded.periods import Mode, Period, fixed_modes
 
 
@@ -29,10 +29,9 @@ class LoadedMts3(LoadedModel):
         return 2 * self.window
 
     @torch.no_grad()
-    def predict(self, obs_context: torch.Tensor, actions_context: torch.Tensor, actions: torch.Tensor,
-                mode: Mode) -> torch.Tensor:
-        """Mean observations after each step, (F, B, D), from a context (C, B, D) and (C-1, B, A)
-        and one action per step (F, B, A), each held for ``mode.applications``."""
-        m = mode.applications
-        mean, _ = self.learner.predict(obs_context, actions_context, actions.repeat_interleave(m, dim=0))
-        return mean[m - 1 :: m]
+    def rollout(self, context: torch.Tensor, actions: torch.Tensor, dt: float | Period, mode: Mode,
+                context_actions: torch.Tensor | None = None) -> Prediction:
+        """Mean observations: the start's, then after each step (the m-th of its applications)."""
+        m, between = mode.applications, actions[:0] if context_actions is None else context_actions
+        mean, _ = self.learner.predict(context, between, actions.repeat_interleave(m, dim=0))
+        return Prediction(torch.cat([context[-1:].to(mean), mean[m - 1 :: m]]))

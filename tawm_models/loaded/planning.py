@@ -4,8 +4,29 @@ whatever the kind: time-aware, direct, adjusted (a TD-MPC2 checkpoint), mts3 or 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 HISTORY_MODES = ("mts3", "mts3-authors")
 """Modes whose planning model keeps a history per environment: one per cell, told each action."""
+
+
+@dataclass(frozen=True)
+class Pairing:
+    """A headless checkpoint beside another's heads: mode, rule, warm-up steps, policy
+    trajectories or not, whether the heads must be fixed-Δt."""
+
+    mode: str
+    rule: str = "round"
+    warmup: int = 0
+    policy_trajectories: bool = True
+    fixed_heads: bool = False
+
+
+def pairing(protocol: str, window: int) -> Pairing:
+    """MTS3 of window H by ``protocol``: adapter (docs/mts3.md) or authors."""
+    if protocol == "authors":
+        return Pairing("mts3-authors", "ceil", 2 * window, policy_trajectories=False, fixed_heads=True)
+    return Pairing("mts3")
 
 
 def keeps_history(mode: str) -> bool:

@@ -1,5 +1,5 @@
 """The one model interface (tawm_models.loaded): the whole-multiple test's one tolerance, the
-direct/adjusted rule against the code it replaced, and each kind loaded, stepped as before."""
+direct/adjusted rule against the code it replaced, and each kind loaded, stepped and rolled out as before."""
 
 from __future__ import annotations
 
@@ -114,7 +114,7 @@ def _za(model, n=5):
 def test_a_fixed_checkpoint_steps_as_the_planner_does(runs, rule):
     loaded = load(runs / "fixed", "cpu", rule)
     train = loaded.train_dt
-    assert loaded.kind == "fixed" and loaded.latent and loaded.context_steps(train) == 0
+    assert loaded.kind == "fixed" and loaded.latent and loaded.context_steps(train) == 1
     assert loaded.modes(Period.of(train, H)) == [Mode()]
     z, a = _za(loaded)
     for dt in (2 * train, 1.5 * train, 0.5 * train):
@@ -140,22 +140,47 @@ def test_a_time_aware_checkpoint_has_its_own_mode_and_takes_dt(runs):
         assert torch.equal(r, loaded.model.predict_reward(z, a, dt, z1))
 
 
-def test_an_mts3_checkpoint_predicts_after_its_context_with_each_action_held(runs):
+@pytest.mark.parametrize(("kind", "rule"), [("fixed", "round"), ("fixed", "ceil"), ("tawm", "round")])
+def test_a_world_models_rollout_is_its_encode_then_a_step_per_action(runs, kind, rule):
+    loaded, fixed = load(runs / kind, "cpu", rule), load(runs / "fixed", "cpu")
+    gen = torch.Generator().manual_seed(1)
+    context, actions = torch.randn(1, 5, 39, generator=gen), torch.rand(4, 5, 4, generator=gen) * 2 - 1
+    dt = 2 * fixed.train_dt  # the fixed run's direct and adjusted modes differ here
+    for mode in loaded.modes(dt):
+        pred = loaded.rollout(context, actions, dt, mode)
+        z = loaded.encode(context[0])
+        assert pred.states.shape == (5, 5, z.shape[-1]) and torch.equal(pred.states[0], z)
+        for i, a in enumerate(actions):
+            z, r = loaded.step(z, a, dt, mode)
+            assert torch.equal(pred.states[i + 1], z) and torch.equal(pred.reward[i], r.reshape(-1))
+    direct, adjusted = fixed.modes(dt)
+    assert not torch.equal(fixed.rollout(context, actions, dt, direct).states,
+                           fixed.rollout(context, actions, dt, adjusted).states)
+
+
+@pytest.mark.parametrize("m", [1, 2, 3])
+def test_an_mts3_checkpoint_rolls_out_after_its_context_with_each_action_held(runs, m):
     loaded = load(runs / "mts3", "cpu")
     train, window = loaded.train_dt, loaded.learner.cfg.window
-    assert loaded.kind == "mts3" and not loaded.latent and loaded.context_steps(2 * train) == 2 * window
-    for m in (1, 2, 3):
-        (mode,) = loaded.modes(m * train)
-        assert mode.applications == adjusted_steps(m * train, train) == m and mode.name == ("" if m == 1 else "adjusted")
-    (mode,) = loaded.modes(2 * train)
+    assert loaded.kind == "mts3" and not loaded.latent and loaded.context_steps(m * train) == 2 * window
+    (mode,) = loaded.modes(m * train)
+    assert mode.applications == adjusted_steps(m * train, train) == m and mode.name == ("" if m == 1 else "adjusted")
     c, b, f = 2 * window, 3, 4
     gen = torch.Generator().manual_seed(0)
     obs, act_ctx = torch.randn(c, b, 39, generator=gen), torch.rand(c - 1, b, 4, generator=gen)
     actions = torch.rand(f, b, 4, generator=gen)
-    full, _ = loaded.learner.predict(obs, act_ctx, actions.repeat_interleave(2, dim=0))
-    assert torch.equal(loaded.predict(obs, act_ctx, actions, mode), full[1::2])
-    with pytest.raises(NotImplementedError):
-        loaded.step(obs[0], actions[0], 2 * train, mode)
+    full, _ = loaded.learner.predict(obs, act_ctx, actions.repeat_interleave(m, dim=0))
+    pred = loaded.rollout(obs, actions, m * train, mode, act_ctx)
+    assert pred.states.shape == (f + 1, b, 39) and pred.reward is None
+    assert torch.equal(pred.states[0], obs[-1]) and torch.equal(pred.states[1:], full[m - 1 :: m])
+    other = loaded.rollout(obs, actions.flip(0), m * train, mode, act_ctx).states
+    assert not torch.equal(other[1:], pred.states[1:])  # the actions reach the prediction
+    with pytest.raises(ValueError, match="C-1 context actions"):
+        loaded.rollout(obs, actions, m * train, mode)
+    with pytest.raises(NotImplementedError, match="use rollout"):
+        loaded.step(obs[0], actions[0], m * train, mode)
+    with pytest.raises(NotImplementedError, match="use rollout"):
+        loaded.encode(obs[0])
 
 
 def test_describe_reads_kind_label_and_dt_without_building_a_network(runs):

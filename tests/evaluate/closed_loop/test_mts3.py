@@ -81,3 +81,19 @@ def test_the_authors_mts3_protocol_warms_up_and_plans_without_policy_trajectorie
     with pytest.raises(UserError, match="--mts3-protocol authors runs on the authors' stepping: add --protocol tawm-paper"):
         run(_cfg(runs, tmp_path / "bad", mts3_protocol="authors"))
     assert not (tmp_path / "bad").exists()
+
+
+def test_the_adapter_pairing_leaves_a_cell_and_its_id_as_they_were():
+    from types import SimpleNamespace
+
+    from evaluate.closed_loop.cells import Cell
+    from evaluate.closed_loop.controllers import ControllerSpec
+    from evaluate.closed_loop.paired import paired_cell
+
+    spec = ControllerSpec("mppi", "mts3", "m.pt", "mts3", value_checkpoint="v.pt")
+    cell = Cell(spec, "lever-pull-v3", "ours", 0.005, 0, 2, 0.0005, 0.05, 100, SMALL_MPPI, checkpoint_sha256="ab")
+    m = SimpleNamespace(window=3)
+    adapted = paired_cell(cell, m, SimpleNamespace(mts3_protocol="adapter"))
+    assert adapted == cell and adapted.cell_id == cell.cell_id and "warmup" not in adapted.identity()
+    authors = paired_cell(cell, m, SimpleNamespace(mts3_protocol="authors"))
+    assert (authors.warmup, authors.mppi.num_pi_trajs) == (6, 0) and authors.cell_id != cell.cell_id

@@ -1,5 +1,8 @@
 """MTS3 in the prediction-error evaluation: 2·H context, m applications per Δt-step with the action
-held, flagged non-divisible Δt, and every predictor scored on the starts MTS3 can score."""
+held, flagged non-divisible Δt, every predictor scored on the starts MTS3 can score, and any model
+that predicts observations scored through the one interface's rollout."""
+
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,7 +15,7 @@ from evaluate.prediction_error.models import load_models
 from evaluate.prediction_error.references import sequence_rows
 from tawm_data.resampling.resample import Dataset
 from tawm_models.checkpoint import load_checkpoint
-from tawm_models.loaded import Period
+from tawm_models.loaded import LoadedModel, Period, Prediction
 from tests.tawm_models.mts3_helpers import mts3_cfg
 
 H, K_TRAIN = 3, 5  # the tiny run's window; 2.5 ms at h = 0.5 ms
@@ -128,3 +131,35 @@ def test_the_summary_shows_mts3s_readout_as_not_applicable(small_store, run, tmp
     readout = text[text.index("## Readout error"):]
     (line,) = [ln for ln in readout.splitlines() if ln.startswith("| mts3-run")]
     assert "n/a" in line and "0 by construction" in line
+
+
+class _Drift(LoadedModel):
+    """A model of no known kind whose rollout predicts observations: the start plus each step's
+    summed actions (and the context's last action), so every input is visible in its output."""
+
+    kind, latent = "drift", False
+
+    def __init__(self):
+        super().__init__(Path("runs/drift"), {"dataset": {"split": {"test": [0]}}}, 0.0025, torch.device("cpu"))
+
+    def context_steps(self, dt):
+        return 4
+
+    def rollout(self, context, actions, dt, mode, context_actions=None):
+        steps = torch.cumsum(actions.sum(-1, keepdim=True), 0) + context_actions[-1].sum(-1, keepdim=True)
+        return Prediction(torch.cat([context[-1:], context[-1] + steps * mode.applications]))
+
+
+def test_any_model_that_predicts_observations_is_scored_by_its_rollout_alone(ds):
+    pred = DecodingPredictor(Path("runs/drift"), _Drift())
+    period, horizon = Period(10, ds.physics_dt), 3
+    start = np.flatnonzero(ds.sequence_mask(10, horizon) & pred.context_mask(ds, period, horizon))[::53][:5]
+    (mode, note), = pred.modes(period)
+    assert "context 4 steps" in note
+    pred.mode = mode
+    roll = pred.rollout(ds, start, period, horizon)
+    rows, ctx_last_action = sequence_rows(start, 10, horizon), ds.action[start - K_TRAIN]
+    drift = np.cumsum(ds.action[rows[:-1]].sum(-1), 0) + ctx_last_action.sum(-1)
+    expected = ds.obs_at(start, K_TRAIN)[None, :, :18] + drift[..., None] * mode.applications
+    assert np.array_equal(roll.frames[0], ds.frame[start])
+    assert np.allclose(roll.frames[1:], expected.astype(np.float32), atol=1e-5)
