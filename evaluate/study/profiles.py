@@ -135,7 +135,7 @@ def _variants(mts3: tuple[str, ...], mts3_grid: tuple[str, ...], long_grid: tupl
         Variant("tawm-rk4-paper", ("--model", "tawm", "--arch.integrator", "rk4-paper"), "time-aware"),
         Variant("mts3", ("--model", "mts3", "--dt.fixed", "2.5ms", *mts3), "mts3", 2.5, value_from="fixed-25ms",
                 pe_grid=mts3_grid),
-        # Issue 11's time-consistency options (tawm_models.config.LearnerConfig).
+        # The time-consistency options (tawm_models.config.LearnerConfig).
         # The default discounts per second; the authors' per-step discount is the variant.
         Variant("tawm-euler-discount-per-step", ("--model", "tawm", "--learner.discount-per", "step"),
                 "time-aware", requires="--learner.discount-per step"),
@@ -188,7 +188,7 @@ _LONG_GRID = ("2.5ms", "5ms", "10ms", "20ms", "25ms", "30ms", "50ms")
 """The grid without 1 ms, for the long-hold store (h = 2.5 ms)."""
 
 _OFFLINE_MPPI = ("--mppi.prior-coef", "300", "--mppi.prior-mean-traj")
-"""Issue 13's offline planning terms: returns penalised by the distance to the prior's action, and
+"""The offline planning terms: returns penalised by the distance to the prior's action, and
 the prior's own mean plan always a candidate (tawm_models.planner.MPPIConfig)."""
 _CPU_MPPI = ("--mppi.iterations", "2", "--mppi.num-samples", "128", "--mppi.num-elites", "16",
              "--mppi.num-pi-trajs", "8", *_OFFLINE_MPPI)
