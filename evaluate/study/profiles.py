@@ -115,6 +115,8 @@ class Profile:
     controller checkpoint is chosen on validation seeds and the closed loop plans with it (MTS3
     with its value run's). Empty: the closed loop uses the final checkpoint."""
     spectral_args: tuple[str, ...] = ()
+    factors: tuple[tuple[str, str, str], ...] = ()
+    """(factor, variant with it, variant without it): pairs differing in that factor alone (evaluate.study.verdict)."""
     """Arguments of python -m evaluate.spectral (besides --store, --out) run on each task's main
     store; empty: no spectral cells."""
     cost: str = field(default="", compare=False)
@@ -332,6 +334,13 @@ PAPER_REGIME = Profile(
     authors="tawm-authors-code",
     time_consistency=(),
     spectral_args=("--dt-grid", "2.5ms", *PERIODS, "--no-figures"),
+    factors=(("planner: TD-MPC2's 6 × 512 against ours", "tawm-authors-code", "tawm-authors-code-our-planner"),
+             ("planner, our recipe", "tawm-euler-tdmpc2-planner", "tawm-euler"),
+             ("behaviour cloning", "tawm-authors-code-bc", "tawm-authors-code-our-planner"),
+             ("data: the long-hold store against one period per episode", "tawm-authors-code-long-holds",
+              "tawm-authors-code-our-planner"),
+             ("dynamics: the authors' flags in our recipe", "tawm-euler-authors-dynamics", "tawm-euler"),
+             ("recipe and dynamics: ours against the authors'", "tawm-euler", "tawm-authors-code-our-planner")),
 )
 
 PROFILES = {p.name: p for p in (SMOKE, DEFAULT, PAPER, PAPER_REGIME)}

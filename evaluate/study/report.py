@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from evaluate.common.outputs import write_provenance, write_table
-from evaluate.study import answers, authors, figures, sections, setup, spectrum, tables
+from evaluate.study import answers, authors, figures, sections, setup, spectrum, tables, verdict
 from evaluate.study.cells import FINISHED, STUDY_VERSION, Cell
 from evaluate.study.profiles import Profile
 
@@ -198,8 +198,11 @@ def _ablation_section(profile: Profile, t: dict[str, pd.DataFrame]) -> list[str]
     table = sections.ablation_table(profile, t["success"], t["one_step_error"])
     if table.empty:
         return []
+    found = verdict.paragraph(t.get("factors", pd.DataFrame()))
     return ["## The authors' configuration, one change at a time", "",
-            "Success at any step under our stepping and the one-step prediction error; 95 % intervals as above (these "
+            "**Verdict** (success at any step, our stepping, each pair over the tasks and seeds both ran; better or "
+            "worse: intervals apart): " + (found or "not yet: no pair of variants differing in one factor has run."),
+            "", "Success at any step under our stepping and the one-step prediction error; 95 % intervals as above (these "
             "variants train on fewer seeds; with one, only its episodes are resampled). — : not run yet.", "",
             table.to_markdown(index=False), ""]
 
@@ -314,7 +317,8 @@ def build_tables(cells: list[Cell], status: dict[str, dict], profile: Profile) -
             "paper": paper_table(tables.success(episodes, "success_final"), profile, success),
             "protocol_check": sections.protocol_check(episodes, profile),
             "spectral": spectrum.spectral_rows(cells, status),
-            "store_size": tables.store_size(episodes, sections.size_points(profile))}
+            "store_size": tables.store_size(episodes, sections.size_points(profile)),
+            "factors": verdict.factor_rows(profile, episodes)}
 
 
 def write_report(out: Path, profile: Profile, cells: list[Cell], status: dict[str, dict], cfg, wall_s: float) -> dict:

@@ -125,3 +125,24 @@ def test_the_curve_over_store_size_pools_the_periods_every_size_ran_at():
     small, full = (c.strip() for c in row.split("|")[2:4])
     assert small.startswith("0.5 [") and small != "0.5 [0.5, 0.5]" and full == "1 [1, 1]"  # episodes resampled
     assert "pooled over control periods 25 100 200 ms" in md
+
+
+def test_the_verdict_names_the_factors_that_move_success_over_the_strata_both_ran():
+    from evaluate.study import verdict
+
+    rows = []
+    for variant, by_dt in (("tawm-authors-code-bc", {25.0: 0.9, 100.0: 0.5}),
+                           ("tawm-authors-code-our-planner", {25.0: 0.1, 100.0: 0.5, 500.0: 0.2})):
+        for dt, rate in by_dt.items():
+            for e in range(40):
+                rows.append({"variant": variant, "role": "time-aware", "mode": "", "dt_ms": dt, "paper_dt_ms": None,
+                             "protocol": "ours", "final": True, "task": "lever-pull-v3", "seed": 0, "eval_seed": 2,
+                             "update": None, "success_any": float(e < 40 * rate)})
+    found = verdict.factor_rows(PAPER_REGIME, pd.DataFrame(rows))
+    assert set(found.factor) == {"behaviour cloning"} and list(found.dt_ms) == [25.0, 100.0]  # 500 ms: one side only
+    assert list(found.verdict) == ["better", "indistinguishable"]
+    text = verdict.paragraph(found)
+    assert text.startswith("*behaviour cloning* (tawm-authors-code-bc against tawm-authors-code-our-planner, 1 seed(s)): "
+                           "better at 25 ms; indistinguishable at 100 ms.")
+    assert text.endswith("What changes success: behaviour cloning.")
+    assert verdict.paragraph(found.assign(verdict="indistinguishable")).endswith("at any period run so far.")

@@ -1,0 +1,48 @@
+"""Which of data, recipe, planner or dynamics moves the authors' configuration: each factor is a
+pair of variants that differ in it alone (Profile.factors), compared by success at any step under
+our stepping over the strata both ran, period by period, by the report's interval rule."""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from evaluate.study import answers, tables
+from evaluate.study.profiles import Profile
+
+
+def factor_rows(profile: Profile, episodes: pd.DataFrame) -> pd.DataFrame:
+    """Per factor and control period: both variants' success with intervals, and the verdict."""
+    cols = ["factor", "with", "without", "dt_ms", "with_value", "without_value", "verdict", "n_seeds"]
+    if episodes.empty or not profile.factors:
+        return pd.DataFrame(columns=cols)
+    ep = episodes[(episodes.protocol == "ours") & episodes.final.astype(bool)]
+    rows = []
+    for factor, a, b in profile.factors:
+        both = tables.shared_strata(ep, a, b, ["task", "seed", "eval_seed"])
+        if both.empty:
+            continue
+        ours = tables.best_mode(tables.success(both), lower_is_better=False)
+        sa, sb = answers.series(ours, a), answers.series(ours, b)
+        for d in sorted(set(sa) & set(sb)):
+            rows.append({"factor": factor, "with": a, "without": b, "dt_ms": d, "with_value": answers.fmt(sa[d]),
+                         "without_value": answers.fmt(sb[d]), "verdict": answers.compare(sa[d], sb[d], True),
+                         "n_seeds": int(sa[d]["n_seeds"])})
+    return pd.DataFrame(rows, columns=cols)
+
+
+def paragraph(rows: pd.DataFrame) -> str | None:
+    """One sentence per factor (where it helps, hurts, or changes nothing), then which matter."""
+    if rows.empty:
+        return None
+    said, moved = [], []
+    for factor, g in rows.groupby("factor", sort=False):
+        parts = [f"{k} at {answers.ms(g.dt_ms[g.verdict == k].tolist())}"
+                 for k in ("better", "worse", "indistinguishable") if (g.verdict == k).any()]
+        head = g.iloc[0]
+        said.append(f"*{factor}* ({head['with']} against {head['without']}, {int(g.n_seeds.max())} seed(s)): "
+                    + "; ".join(parts))
+        if (g.verdict != "indistinguishable").any():
+            moved.append(factor)
+    close = (f"What changes success: {', '.join(moved)}." if moved
+             else "No single change moves success outside its interval at any period run so far.")
+    return ". ".join(said) + ". " + close
