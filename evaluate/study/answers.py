@@ -214,7 +214,7 @@ def q3(curves: pd.DataFrame, primary: str, baseline: str, metric: str | None, hi
     if any(c.index.nunique() < 2 for c in curve.values()):
         return None
     if higher_is_better and all((c.value <= 0).all() for c in curve.values()):
-        return {"verdict": "uninformative", "x": x}
+        return {"verdict": "uninformative", "x": x, "baseline": baseline}
     reach = {v: plateau(c, higher_is_better) for v, c in curve.items()}
     return {"verdict": "yes" if reach[primary][0] > reach[baseline][0] else "no", "x": x, "baseline": baseline,
             "reach": {v: int(r) for v, (r, _) in reach.items()},
@@ -229,9 +229,10 @@ def _reached(v: dict, variant: str) -> str:
     return f"{variant} reaches its plateau ({fmt(b)}) at {v['reach'][variant]:,} {UNITS[v['x']]}"
 
 
-def q3_detail(v: dict | None, what: str, primary: str, baseline: str, note: str = "") -> str | None:
+def q3_detail(v: dict | None, what: str, primary: str, note: str = "") -> str | None:
     if v is None:
         return None
+    baseline = v["baseline"]
     if v["verdict"] == "uninformative":
         return f"Not answered by {what}: 0 at every point of {primary} and {baseline}."
     return (f"{'Yes' if v['verdict'] == 'yes' else 'No'} by {what}: {_reached(v, primary)}, "

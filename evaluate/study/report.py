@@ -133,7 +133,7 @@ def render(profile: Profile, t: dict[str, pd.DataFrame], missing: dict[str, list
     lines += ["", "All models, both steppings: ![success against control period](figures/success_vs_dt.png)", "",
               "![error against control period](figures/error_vs_dt.png)", ""]
     lines += [f"## 3. {QUESTIONS['q3']}", ""]
-    lines += ["- " + _missing(answers.q3_detail(v, w, p, b, "" if "store" in w else f" ({batch} sequences per update)"),
+    lines += ["- " + _missing(answers.q3_detail(v, w, p, "" if "store" in w else f" ({batch} sequences per update)"),
                               missing["sizes" if "store" in w else "curves"]) for w, v in q3.items()]
     lines += sections.store_size_lines(sizes)
     lines += ["", sections.checkpoint_note(t, p, ref), "", "![learning curves](figures/learning_curves.png)", "",

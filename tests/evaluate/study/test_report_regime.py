@@ -146,3 +146,15 @@ def test_the_verdict_names_the_factors_that_move_success_over_the_strata_both_ra
                            "better at 25 ms; indistinguishable at 100 ms.")
     assert text.endswith("What changes success: behaviour cloning.")
     assert verdict.paragraph(found.assign(verdict="indistinguishable")).endswith("at any period run so far.")
+
+
+def test_question_three_reads_the_curve_over_store_size_against_the_own_store_baseline():
+    rows = [{"model": m, "train_episodes": n, "periods_ms": "25 100 200", "value": x, "ci_low": x - .05,
+             "ci_high": x + .05, "n_seeds": 3, "n_tasks": 3, "n": 180}
+            for m, xs in (("tawm-euler", (.5, .8, .8, .8)), ("fixed-25ms-own-store", (.2, .3, .4, .6)))
+            for n, x in zip((19, 38, 75, 150), xs, strict=True)]
+    md = render(PAPER_REGIME, {**_tables(), "store_size": pd.DataFrame(rows)}, MISSING)
+    line = next(x for x in md.splitlines() if x.startswith("- No by success over store size"))
+    assert "tawm-euler reaches its plateau (0.8 [0.75, 0.85]) at 38 training episodes" in line
+    assert "fixed-25ms-own-store reaches its plateau (0.6 [0.55, 0.65]) at 150 training episodes" in line
+    assert "by success over store size, 38 training episodes against fixed-25ms-own-store's 150" in md
