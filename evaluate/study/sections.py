@@ -134,7 +134,7 @@ def ablation_table(profile: Profile, success: pd.DataFrame, error: pd.DataFrame,
 def missing_line(missing: dict[str, list[str]], success: pd.DataFrame, profile: Profile) -> str | None:
     """What a partial study lacks: unfinished cells per question, and variants with no success rows."""
     words = {"control": "closed-loop", "prediction": "prediction-error", "curves": "learning-curve",
-             "paper": "authors'-stepping", "time_consistency": "time-consistency"}
+             "paper": "authors'-stepping", "time_consistency": "time-consistency", "sizes": "store-size"}
     parts = [f"{len(v)} {words.get(k, k)} computation(s)" for k, v in missing.items() if v]
     seen = set(success.variant) if len(success) else set()
     absent = [v.name for v in profile.variants if v.closed_loop and v.name not in seen]
