@@ -239,7 +239,7 @@ def q3_detail(v: dict | None, what: str, primary: str, note: str = "") -> str | 
             f"{_reached(v, baseline)}{note}.")
 
 
-def q3_answer(found: dict[str, dict | None], primary: str, baseline: str) -> str | None:
+def q3_answer(found: dict[str, dict | None], primary: str) -> str | None:
     head = overall(found)
     if head is None:
         return None

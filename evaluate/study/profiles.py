@@ -115,10 +115,10 @@ class Profile:
     controller checkpoint is chosen on validation seeds and the closed loop plans with it (MTS3
     with its value run's). Empty: the closed loop uses the final checkpoint."""
     spectral_args: tuple[str, ...] = ()
-    factors: tuple[tuple[str, str, str], ...] = ()
-    """(factor, variant with it, variant without it): pairs differing in that factor alone (evaluate.study.verdict)."""
     """Arguments of python -m evaluate.spectral (besides --store, --out) run on each task's main
     store; empty: no spectral cells."""
+    factors: tuple[tuple[str, str, str], ...] = ()
+    """(factor, variant with it, variant without it): pairs differing in that factor alone (evaluate.study.verdict)."""
     cost: str = field(default="", compare=False)
     """Measured or estimated cost on the development machine (README)."""
 

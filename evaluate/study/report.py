@@ -107,12 +107,16 @@ def render(profile: Profile, t: dict[str, pd.DataFrame], missing: dict[str, list
     m = _metrics(profile, t)
     q1 = {w: answers.q1(vs.get(b, pooled), p, b, ref, hib) for w, (vs, pooled, hib, _) in m.items()}
     curves, sizes = t["learning_curves"], t.get("store_size", pd.DataFrame())
-    q3 = {f"one-step error at {ref:g} ms over updates": answers.q3(curves, p, b, "one_step_error", False),
-          f"success at {ref:g} ms over updates": answers.q3(curves, p, b, tables.HEADLINE, True)}
+    batch = int(setup.arg(profile.train_args, "--batch-size", 256))
+    per_update = f" ({batch} sequences per update)"
+    # each measure: its verdict, the missing-cells key, a note on its unit of data
+    q3 = {f"one-step error at {ref:g} ms over updates": (answers.q3(curves, p, b, "one_step_error", False),
+                                                         "curves", per_update),
+          f"success at {ref:g} ms over updates": (answers.q3(curves, p, b, tables.HEADLINE, True), "curves", per_update)}
     size_baseline = next((m for m in sections.size_models(profile).values() if m != p), None)
     if size_baseline is not None:
-        q3["success over store size"] = answers.q3(sizes, p, size_baseline, None, True, "train_episodes", "model")
-    batch = int(setup.arg(profile.train_args, "--batch-size", 256))
+        q3["success over store size"] = (answers.q3(sizes, p, size_baseline, None, True, "train_episodes", "model"),
+                                         "sizes", "")
     q2_line = answers.q2_answer(m, p)
     lines = [f"# Study `{profile.name}`: does a time-aware world model hold up when the control period changes?", "",
              "## At a glance", "", "![success against control period](figures/overview.png)", "",
@@ -121,7 +125,8 @@ def render(profile: Profile, t: dict[str, pd.DataFrame], missing: dict[str, list
              "**The answers** (the time-aware model is " + p + f", the baseline {b}; 95 % intervals):", "",
              f"1. *{QUESTIONS['q1']}* " + _missing(answers.q1_answer(q1, p, b, ref), missing["control"]),
              f"2. *{QUESTIONS['q2']}* " + _missing(q2_line, missing["control"]),
-             f"3. *{QUESTIONS['q3']}* " + _missing(answers.q3_answer(q3, p, b), missing["curves"]), "",
+             f"3. *{QUESTIONS['q3']}* " + _missing(answers.q3_answer({w: v for w, (v, *_) in q3.items()}, p),
+                                                   missing["curves"]), "",
              "**Setup**:", "", *setup.lines(profile), ""]
     gap = sections.missing_line(missing, t["success"], profile)
     lines += [gap, ""] if gap else []
@@ -133,8 +138,7 @@ def render(profile: Profile, t: dict[str, pd.DataFrame], missing: dict[str, list
     lines += ["", "All models, both steppings: ![success against control period](figures/success_vs_dt.png)", "",
               "![error against control period](figures/error_vs_dt.png)", ""]
     lines += [f"## 3. {QUESTIONS['q3']}", ""]
-    lines += ["- " + _missing(answers.q3_detail(v, w, p, "" if "store" in w else f" ({batch} sequences per update)"),
-                              missing["sizes" if "store" in w else "curves"]) for w, v in q3.items()]
+    lines += ["- " + _missing(answers.q3_detail(v, w, p, note), missing[key]) for w, (v, key, note) in q3.items()]
     lines += sections.store_size_lines(sizes)
     lines += ["", sections.checkpoint_note(t, p, ref), "", "![learning curves](figures/learning_curves.png)", "",
               "Every checkpoint's values: [learning_curves.csv](appendix/learning_curves.csv).", ""]
@@ -287,6 +291,7 @@ def missing_cells(cells: list[Cell], status: dict[str, dict], profile: Profile) 
         return [c.name for c in cells if pred(c) and status[c.name]["status"] not in FINISHED]
 
     core = {profile.primary, profile.reference_baseline} | {v.name for v in profile.variants if v.role == "baseline"}
+    sized = sections.size_models(profile)
     final = lambda c: c.facts.get("final", True)  # noqa: E731
     return {
         "control": names(lambda c: c.stage == "closed_loop" and c.facts.get("protocol") == "ours" and final(c)
@@ -297,7 +302,7 @@ def missing_cells(cells: list[Cell], status: dict[str, dict], profile: Profile) 
                        and c.facts.get("variant") in core | {profile.rk4}),
         "time_consistency": names(lambda c: c.facts.get("variant") in profile.time_consistency),
         "sizes": names(lambda c: c.stage == "closed_loop" and c.facts.get("protocol") == "ours" and final(c)
-                       and c.facts.get("variant") in sections.size_models(profile)),
+                       and c.facts.get("variant") in sized),
     }
 
 

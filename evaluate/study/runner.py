@@ -99,15 +99,16 @@ def _args(cell: Cell, cfg: StudyConfig) -> list[str]:
     return [*cell.argv, *(fill.get(a, a) for a in cell.runtime)]
 
 
-def execute(cells: list[Cell], cfg: StudyConfig, cells_dir: Path, status: dict[str, dict]) -> int:
+def execute(cells: list[Cell], cfg: StudyConfig, cells_dir: Path, status: dict[str, dict],
+            wanted: set[str] | None = None) -> int:
     """Run every cell whose status is not terminal once its dependencies are done; returns how
     many ran. A failed cell's dependents are skipped with the failed cells named; past
-    ``cfg.stop_after`` nothing more starts and what did not run is marked ``not run``."""
+    ``cfg.stop_after`` nothing more starts and what did not run is marked ``not run``, as is every
+    cell outside ``wanted`` (``--only``; None: every cell)."""
     from tawm_data.common.executors import executor
 
     todo = in_order_of_need(still_to_run(cells, status), status)
-    if cfg.only:
-        wanted = selected(cells, cfg.only)
+    if wanted is not None:
         for c in [c for c in todo if c.name not in wanted]:
             status[c.name] = not_reached(c, status, f"outside --only {' '.join(cfg.only)}")
             todo.remove(c)
@@ -265,11 +266,8 @@ def run(cfg: StudyConfig, profile: Profile | None = None) -> dict:
     restored = read_record(cfg.restore, out, data, profile) if cfg.restore is not None else {}
     status = initial_status(cells, {**restored, **read_markers(out / "cells", cells)})
     revive(cells, status)
-    if cfg.only:
-        wanted = selected(cells, cfg.only)  # checked before anything is written
-        shown = [c for c in cells if c.name in wanted or status[c.name]["status"] in FINISHED]
-    else:
-        shown = cells
+    wanted = selected(cells, cfg.only) if cfg.only else None  # checked before anything is written
+    shown = cells if wanted is None else [c for c in cells if c.name in wanted or status[c.name]["status"] in FINISHED]
     if cfg.list:
         print(listing(shown, status))
         print(remaining(shown, status, cfg.workers))
@@ -286,7 +284,7 @@ def run(cfg: StudyConfig, profile: Profile | None = None) -> dict:
     restore(cfg.restore, out, restored)
     (out / "study.json").write_text(json.dumps({"study_version": STUDY_VERSION, "profile": profile.name}) + "\n")
     start = time.perf_counter()
-    executed = execute(cells, cfg, out / "cells", status)
+    executed = execute(cells, cfg, out / "cells", status, wanted)
     from evaluate.study.report import write_report
 
     paths = write_report(out, profile, cells, status, cfg, wall_s=time.perf_counter() - start)

@@ -264,8 +264,8 @@ def store_size(episodes: pd.DataFrame, sizes: dict[str, tuple[str, int]]) -> pd.
         per = mine.groupby("variant").dt_ms.apply(lambda d: frozenset(np.round(d.astype(float), 6)))
         common = sorted(frozenset.intersection(*per))
         mine = mine[np.isin(np.round(mine.dt_ms.astype(float), 6), common)]
-        means = mine.groupby(["variant", "dt_ms", "mode"])[HEADLINE].mean().reset_index()
-        best = means.sort_values([HEADLINE, "mode"], ascending=[False, False]).drop_duplicates(["variant", "dt_ms"])
+        means = mine.groupby(["variant", "dt_ms", "mode"])[HEADLINE].mean().rename("value").reset_index()
+        best = best_mode(means, lower_is_better=False)
         mine = mine.merge(best[["variant", "dt_ms", "mode"]], on=["variant", "dt_ms", "mode"])
         pooled = success(mine.assign(dt_ms=0.0, mode="own"))
         for r in pooled.itertuples():
