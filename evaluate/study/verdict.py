@@ -37,11 +37,11 @@ def paragraph(rows: pd.DataFrame) -> str | None:
     said, moved = [], []
     for factor, g in rows.groupby("factor", sort=False):
         parts = [f"{k} at {answers.ms(g.dt_ms[g.verdict == k].tolist())}"
-                 for k in ("better", "worse", "indistinguishable") if (g.verdict == k).any()]
+                 for k in ("better", "worse", "indistinguishable", "untested") if (g.verdict == k).any()]
         head = g.iloc[0]
         said.append(f"*{factor}* ({head['with']} against {head['without']}, {int(g.n_seeds.max())} seed(s)): "
                     + "; ".join(parts))
-        if (g.verdict != "indistinguishable").any():
+        if g.verdict.isin(["better", "worse"]).any():
             moved.append(factor)
     close = (f"What changes success: {', '.join(moved)}." if moved
              else "No single change moves success outside its interval at any period run so far.")

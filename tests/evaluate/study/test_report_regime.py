@@ -146,6 +146,8 @@ def test_the_verdict_names_the_factors_that_move_success_over_the_strata_both_ra
                            "better at 25 ms; indistinguishable at 100 ms.")
     assert text.endswith("What changes success: behaviour cloning.")
     assert verdict.paragraph(found.assign(verdict="indistinguishable")).endswith("at any period run so far.")
+    untested = verdict.paragraph(found.assign(verdict="untested"))  # no interval: not a result
+    assert "untested at 25, 100 ms" in untested and untested.endswith("at any period run so far.")
 
 
 def test_question_three_reads_the_curve_over_store_size_against_the_own_store_baseline():
