@@ -306,14 +306,39 @@ def _closed_loop(profile: Profile, out: Path, v: Variant, task: str, seed: int, 
                  models: tuple[str, ...], deps: tuple[str, ...], tag: str, facts: dict, update: float) -> Cell:
     """MPPI in the closed loop with ``models`` (``tag`` empty: the run's answer; else a curve point)."""
     if protocol == "ours" and v.closed_loop_grid and not tag:
-        args = (*args, "--dt-grid", *v.closed_loop_grid)
+        args = overridden(args, ("--dt-grid", *v.closed_loop_grid))
     if not tag:
-        args = (*args, *(v.ours_args if protocol == "ours" else v.paper_args))
+        args = overridden(args, v.ours_args if protocol == "ours" else v.paper_args)
     where = out / ("curves/closed_loop" if tag else "closed_loop") / protocol / task / f"{v.name}-seed{seed}{tag.replace('/', '-')}"
     return Cell(f"closed_loop/{protocol}/{v.name}/{task}/seed{seed}{tag}", "closed_loop",
                 (*models, "--tasks", task, "--protocol", protocol, "--controllers", "mppi", *args, "--out", str(where)),
                 runtime=("--no-progress", "--device", "{device}", "--threads", "{threads}"), deps=deps,
                 requires=v.requires, out=str(where), facts={**facts, "update": update, "final": not tag, "protocol": protocol})
+
+
+def _flag_key(token: str) -> str:
+    """A flag's name with tyro's boolean negation removed (--a.no-b and --a.b set the same field)."""
+    head, _, last = token.rpartition(".")
+    last = last.removeprefix("--").removeprefix("no-")
+    return f"{head}.{last}" if head else last
+
+
+def _by_flag(args: tuple[str, ...]) -> list[tuple[str, tuple[str, ...]]]:
+    groups: list[tuple[str, tuple[str, ...]]] = []
+    for token in args:
+        if token.startswith("--") or not groups:
+            groups.append((token, ()))
+        else:
+            groups[-1] = (groups[-1][0], (*groups[-1][1], token))
+    return groups
+
+
+def overridden(args: tuple[str, ...], overrides: tuple[str, ...]) -> tuple[str, ...]:
+    """``args`` then ``overrides``, each flag the overrides set dropped from ``args``: one value per
+    flag on the command line (the parser would take the last anyway)."""
+    replaced = {_flag_key(flag) for flag, _ in _by_flag(overrides)}
+    kept = [(flag, values) for flag, values in _by_flag(args) if _flag_key(flag) not in replaced]
+    return (*(t for flag, values in kept for t in (flag, *values)), *overrides)
 
 
 def _controller(profile: Profile, out: Path, v: Variant, task: str, seed: int, final: int) -> tuple[Path, tuple[str, ...]]:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from evaluate.study.cells import Cell, plan, run_cell
+from evaluate.study.cells import Cell, overridden, plan, run_cell
 from evaluate.study.profiles import PROFILES, SMOKE
 
 
@@ -16,6 +16,18 @@ def test_the_digest_is_the_stage_and_its_arguments_only():
     assert a.digest == dataclasses.replace(a, name="y", runtime=("--device", "cuda")).digest
     assert a.digest != dataclasses.replace(a, argv=("--updates", "5")).digest
     assert a.digest != dataclasses.replace(a, stage="closed_loop").digest
+
+
+def test_a_variants_flags_replace_the_profiles_instead_of_repeating_them():
+    args = ("--dt-grid", "10ms", "25ms", "--episodes", "20", "--mppi.prior-mean-traj")
+    assert overridden(args, ("--dt-grid", "5ms", "--mppi.no-prior-mean-traj")) == (
+        "--episodes", "20", "--dt-grid", "5ms", "--mppi.no-prior-mean-traj")
+    assert overridden(args, ()) == args
+    for profile in PROFILES.values():
+        for c in plan(profile, Path("out"), Path("data")):
+            if c.stage == "closed_loop":
+                flags = [t.replace(".no-", ".") for t in c.argv if t.startswith("--")]
+                assert len(flags) == len(set(flags)), (profile.name, c.name)
 
 
 def test_every_profile_plans_unique_cells_after_their_dependencies():
