@@ -48,6 +48,8 @@ class Cell:
     threads: int = 1
     warmup: int = 0
     """Zero-action steps at the default Δt before the episode (tawm-paper; a paired planner's pairing)."""
+    previous_frame: str = "metaworld"
+    """tawm-paper's previous frame: Meta-World's (one native step earlier) or agent-step (the stores')."""
 
     def identity(self) -> dict:
         """The fields that determine the result (device and threads do not)."""
@@ -55,6 +57,8 @@ class Cell:
         d.pop("device"), d.pop("threads")
         if not self.warmup:
             d.pop("warmup")  # cells from before the option keep their ids
+        if self.previous_frame == "metaworld":
+            d.pop("previous_frame")  # likewise
         d["controller"].pop("checkpoint")  # the file's hash identifies the model, not its path
         d["controller"].pop("value_checkpoint")  # likewise (a paired cell's hash covers both files)
         if not d["controller"]["adjust"]:
@@ -72,7 +76,8 @@ class Cell:
     def env_kwargs(self) -> dict:
         """The arguments of the cell's Gymnasium env (tawm_data.envs), times in seconds."""
         if self.protocol == "tawm-paper":
-            return {"task": self.task, "paper_dt": self.dt, "n_steps": self.paper_steps, "warmup": self.warmup}
+            return {"task": self.task, "paper_dt": self.dt, "n_steps": self.paper_steps, "warmup": self.warmup,
+                    "previous_frame": self.previous_frame}
         return {"task": self.task, "dt": self.dt, "physics_dt": self.physics_dt, "duration": self.episode_length}
 
 

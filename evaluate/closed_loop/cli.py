@@ -47,6 +47,8 @@ class ClosedLoopConfig:
     """Physics step h (ours; default: the models' recording h, else 0.5ms)."""
     paper_steps: int = 100
     """Agent steps per episode (tawm-paper)."""
+    paper_previous_frame: Literal["metaworld", "agent-step"] = "metaworld"
+    """tawm-paper's observed previous frame: Meta-World's (12.5 ms earlier) or the stores' (one agent step earlier)."""
     controllers: list[Literal["mppi", "policy", "expert", "random"]] = field(default_factory=lambda: list(KINDS))
     """Which controllers run."""
     fixed_modes: list[Literal["direct", "adjusted"]] = field(default_factory=lambda: ["direct", "adjusted"])

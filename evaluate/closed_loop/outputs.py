@@ -26,7 +26,9 @@ def _length(cfg) -> str:
 
 def settings_line(cfg, plan) -> str:
     m = cfg.mppi
-    proto = (f"protocol tawm-paper ({cfg.paper_steps} agent steps, success read at the last)" if cfg.protocol == "tawm-paper"
+    previous = "Meta-World's previous frame" if cfg.paper_previous_frame == "metaworld" else "the previous agent step's frame"
+    proto = (f"protocol tawm-paper ({cfg.paper_steps} agent steps, success read at the last, {previous})"
+             if cfg.protocol == "tawm-paper"
              else f"protocol ours (h = {format_ms(plan.physics_dt)}, episodes of {_length(cfg)})")
     line = f"{proto}; {cfg.episodes} episodes × {len(cfg.seeds)} seed(s) per cell"
     if "mppi" not in cfg.controllers:  # the MPPI settings would describe nothing that ran

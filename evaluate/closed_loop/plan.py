@@ -94,6 +94,9 @@ def _check_numbers(cfg) -> None:
         raise UserError("--workers must be at least 1 and --threads at least 0")
     if any(p <= 0 for p in cfg.plan_dt):
         raise UserError("every --plan-dt must be positive")
+    if cfg.paper_previous_frame != "metaworld" and cfg.protocol != "tawm-paper":
+        raise UserError("--paper-previous-frame applies to --protocol tawm-paper (ours always observes the frame "
+                        "one control period earlier): drop it or add --protocol tawm-paper")
     if not cfg.controllers:
         raise UserError("--controllers is empty: name at least one of mppi policy expert random")
     cfg.mppi.check()
@@ -201,7 +204,8 @@ def plan_cells(cfg) -> Plan:
             control_dt = 10.0 * dt if cfg.protocol == "tawm-paper" else dt
             for seed in cfg.seeds:
                 base = Cell(ControllerSpec("expert"), task, cfg.protocol, dt, seed, cfg.episodes, h,
-                            episode_duration(cfg, control_dt), cfg.paper_steps, cfg.mppi, device=cfg.device, threads=cfg.threads)
+                            episode_duration(cfg, control_dt), cfg.paper_steps, cfg.mppi, device=cfg.device, threads=cfg.threads,
+                            previous_frame=cfg.paper_previous_frame)
                 plan.cells += [replace(base, controller=ControllerSpec(k)) for k in ("expert", "random")
                                if k in cfg.controllers]
                 for m in (m for m in models if m.task == task):

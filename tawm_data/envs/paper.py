@@ -3,13 +3,15 @@
 An agent step at ``paper_dt`` runs one wrapper step (2 native ``env.step`` calls) at MuJoCo timestep
 Δt mod 2.5 ms, when positive, then ⌊Δt / 2.5 ms⌋ wrapper steps at 2.5 ms (docs/design.md §7); its
 reward is the last wrapper step's. Reset is the wrapper's (one hidden zero ``env.step``); ``warmup``
-zero-action wrapper steps give a history model the authors' MTS3 warm-up.
+zero-action wrapper steps give a history model the authors' MTS3 warm-up. The observation's previous
+frame is Meta-World's (one native step, 12.5 ms, earlier) or, with ``previous_frame="agent-step"``,
+the frame one agent step earlier, as in the stores and ``tawm/<task>`` (docs/design.md §3).
 """
 
 from __future__ import annotations
 
 import warnings
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -40,7 +42,8 @@ class PaperEnv(MetaWorldTaskEnv):
 
     def __init__(self, task: str, paper_dt: float | str = NATIVE_PHYSICS_DT, n_steps: int = 100,
                  metaworld_env: Any | None = None, warmup: int = 0, render_mode: str | None = None,
-                 camera: str = DEFAULT_CAMERA, size: tuple[int, int] = DEFAULT_SIZE) -> None:
+                 camera: str = DEFAULT_CAMERA, size: tuple[int, int] = DEFAULT_SIZE,
+                 previous_frame: Literal["metaworld", "agent-step"] = "metaworld") -> None:
         paper_dt = seconds(paper_dt, "paper_dt")
         if round(paper_dt * 1e6) < 1:
             raise UserError(f"paper_dt = {format_ms(paper_dt)} must be at least 1 µs, e.g. paper_dt=0.0025")
@@ -48,7 +51,10 @@ class PaperEnv(MetaWorldTaskEnv):
             raise UserError(f"n_steps = {n_steps} must be >= 1 (the authors use 100)")
         if warmup < 0:
             raise UserError(f"warmup = {warmup} must be >= 0 (zero-action steps before the episode)")
+        if previous_frame not in ("metaworld", "agent-step"):
+            raise UserError(f"previous_frame = {previous_frame!r}: use 'metaworld' or 'agent-step'")
         self.paper_dt, self.n_steps, self.warmup = float(paper_dt), int(n_steps), int(warmup)
+        self.previous_frame = previous_frame
         self.remainder, self.pieces = paper_pieces(paper_dt)
         self.control_dt = 10.0 * self.paper_dt  # docs/design.md §1: an agent step is 10·Δt of physics
         self.physics_dt = NATIVE_PHYSICS_DT
@@ -73,6 +79,7 @@ class PaperEnv(MetaWorldTaskEnv):
             self.warmup_act.append(np.zeros(4))
         self.native_calls, self._steps = 0, 0
         self._t0 = float(env.data.time)
+        self._last = np.asarray(obs, dtype=np.float64)
         return self._observation(obs), self._info(False)
 
     def _native(self, action: np.ndarray) -> tuple[np.ndarray, float, dict]:
@@ -99,5 +106,10 @@ class PaperEnv(MetaWorldTaskEnv):
         for _ in range(self.pieces):
             obs, reward, info = self._wrapper_step(a)
         self._steps += 1
-        return (self._observation(np.asarray(obs)), reward, False, self._steps >= self.n_steps,
+        obs = np.array(obs, dtype=np.float64)
+        if self.previous_frame == "agent-step":
+            n = (obs.size - 3) // 2  # [frame, previous frame, goal (3)]
+            obs[n:2 * n] = self._last[:n]
+        self._last = obs
+        return (self._observation(obs), reward, False, self._steps >= self.n_steps,
                 self._info(bool(info["success"])))

@@ -6,6 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from tawm_data.common.errors import UserError
 from tawm_data.envs.ours import TawmEnv
 from tawm_data.envs.paper import PaperEnv, paper_pieces
 from tawm_data.recording import physics
@@ -64,6 +65,22 @@ def test_tawm_paper_observation_shows_the_goal(env):
     obs0, _ = penv.reset(seed=0)
     obs, *_ = penv.step(np.zeros(4))
     assert np.allclose(obs[-3:], env._get_pos_goal()) and np.allclose(obs0[-3:], obs[-3:]) and obs[-3:].any()
+
+
+@pytest.mark.parametrize("paper_dt", [0.0025, 0.01])
+def test_tawm_paper_previous_frame_is_metaworlds_or_one_agent_step_old(env, paper_dt):
+    a = np.array([0.6, 0.4, -0.5, 1.0])
+    runs = {}
+    for previous in ("metaworld", "agent-step"):
+        penv = PaperEnv(TASK, paper_dt, n_steps=3, metaworld_env=env, previous_frame=previous)
+        runs[previous] = [penv.reset(seed=0)[0], *(penv.step(a)[0] for _ in range(3))]
+    mw, ours = runs["metaworld"], runs["agent-step"]
+    for i in range(1, 4):
+        assert np.array_equal(mw[i][:18], ours[i][:18]) and np.array_equal(mw[i][36:], ours[i][36:])
+        assert np.array_equal(ours[i][18:36], ours[i - 1][:18])  # the frame one agent step earlier
+        assert not np.allclose(mw[i][18:36], mw[i - 1][:18])  # Meta-World's: 12.5 ms earlier, not 10·Δt
+    with pytest.raises(UserError, match="previous_frame"):
+        PaperEnv(TASK, paper_dt, metaworld_env=env, previous_frame="last")
 
 
 def test_the_authors_mts3_warm_up_is_zero_action_steps_at_the_default_dt(env):

@@ -107,6 +107,7 @@ def test_bare_numbers_are_refused_in_one_line(tmp_path):
     (dict(dt_grid=["200ms"]), "longer than --episode-length"),
     (dict(protocol="tawm-paper", dt_grid=["1.234ms"]), "multiple of 0.01ms"),
     (dict(decisions=-1), "--decisions"),
+    (dict(paper_previous_frame="agent-step"), "applies to --protocol tawm-paper"),
 ])
 def test_bad_input_is_a_user_error_and_writes_nothing(runs, tmp_path, change, message):
     out = tmp_path / "bad"
@@ -143,3 +144,13 @@ def test_episodes_in_decisions_last_that_many_periods_but_never_less_than_the_ep
     same = plan_cells(ClosedLoopConfig(dt_grid=["5ms"], controllers=["expert"], episode_length=0.1, episodes=1,
                                        progress=False)).cells[0]
     assert same.cell_id == next(c for c in plan_cells(cfg).cells if c.dt == 0.005).cell_id  # ids keep their meaning
+
+
+def test_the_stores_previous_frame_under_tawm_paper_is_a_new_cell_and_the_default_keeps_its_id():
+    from evaluate.closed_loop.plan import plan_cells
+
+    kw = dict(protocol="tawm-paper", dt_grid=["2.5ms"], controllers=["expert"], episodes=1, progress=False)
+    metaworld = plan_cells(ClosedLoopConfig(**kw)).cells[0]
+    stores = plan_cells(ClosedLoopConfig(**kw, paper_previous_frame="agent-step")).cells[0]
+    assert "previous_frame" not in metaworld.identity() and stores.cell_id != metaworld.cell_id
+    assert stores.env_kwargs()["previous_frame"] == "agent-step"
