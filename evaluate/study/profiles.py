@@ -285,9 +285,10 @@ _SIZE_LOOP = ("--dt-grid", "25ms", "100ms", "200ms")
 
 
 def _store_sizes(*variants: tuple) -> tuple[Variant, ...]:
-    """Each variant again on fewer training episodes (same validation and test episodes)."""
+    """Each variant again on fewer training episodes (same validation and test episodes), training
+    seed 0 on every task: three seeds would triple the profile's dearest part (docs/study.md)."""
     return tuple(Variant(f"{name}-{n}ep", (*args, "--train-episodes", str(n)), role, dt, ours_args=_SIZE_LOOP,
-                         subset_of=name, store=store, scored_on="main" if store != "main" else "")
+                         subset_of=name, store=store, scored_on="main" if store != "main" else "", seeds=(0,))
                  for n in _SIZES for name, args, role, dt, store in variants)
 
 

@@ -214,12 +214,19 @@ def remaining(cells: list[Cell], status: dict[str, dict], workers: int) -> str:
                 walls.setdefault(key, []).append(status[c.name]["wall_s"])
     todo = still_to_run(cells, status)
     own, alike, alike_variants = [], [], set()
+    by_variant: dict[str, float] = {}
     for c in todo:
+        variant = str(c.facts.get("variant") or c.stage)  # a store has no variant: priced as its stage
         if (key := (*_kind(c), c.facts.get("variant"))) in walls:
-            own.append(statistics.median(walls[key]))
+            price = statistics.median(walls[key])
+            own.append(price)
         elif _kind(c) in walls:
-            alike.append(statistics.median(walls[_kind(c)]))
-            alike_variants.add(str(c.facts.get("variant")))
+            price = statistics.median(walls[_kind(c)])
+            alike.append(price)
+            alike_variants.add(variant)
+        else:
+            continue
+        by_variant[variant] = by_variant.get(variant, 0.0) + price
     unpriced = len(todo) - len(own) - len(alike)
     if todo and unpriced == len(todo):
         return (f"{len(todo)} cell(s) to run: none priced, no cell of their kinds (stage, protocol, reference, "
@@ -231,7 +238,11 @@ def remaining(cells: list[Cell], status: dict[str, dict], workers: int) -> str:
     if alike:
         text += (f"; {len(alike)} of variants with none of their kind finished ({', '.join(sorted(alike_variants))}) at "
                  "their kind's median over every variant (a larger model costs more)")
-    return text + (f"; {unpriced} of kinds not finished yet are not in it" if unpriced else "")
+    text += f"; {unpriced} of kinds not finished yet are not in it" if unpriced else ""
+    parts = sorted(by_variant.items(), key=lambda kv: -kv[1])
+    if parts:
+        text += "\nby variant (h of cell time): " + ", ".join(f"{v} {s / 3600:.1f}" for v, s in parts)
+    return text
 
 
 def initial_status(cells: list[Cell], markers: dict[str, dict]) -> dict[str, dict]:

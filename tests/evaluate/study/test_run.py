@@ -142,7 +142,8 @@ def test_what_is_left_is_priced_by_the_finished_cells_of_its_kind():
               "train/v/t/seed2": {"status": "todo"}, "train/v/t/seed3": {"status": "not run"}, curve.name: {"status": "todo"}}
     text = runner.remaining(cells, status, workers=2)
     assert text.startswith("3 cell(s) to run: about 2.0 h of cell time, 1.0 h wall with --workers 2")
-    assert text.endswith("; 1 of kinds not finished yet are not in it") and "variants with none" not in text
+    assert text.endswith("; 1 of kinds not finished yet are not in it\nby variant (h of cell time): train 2.0")
+    assert "variants with none" not in text
     # Nothing finished of any kind left (a fresh `paper` folder): no "0.0 h" that reads as free.
     nothing = {c.name: {"status": "todo"} for c in cells}
     assert runner.remaining(cells, nothing, workers=2) == (
@@ -160,6 +161,7 @@ def test_what_is_left_is_priced_by_the_finished_cells_of_its_kind():
     # 2 × cheap 600 + dear 6600 + new at the kind's median (3600) = 11400 s (priced alike: 4 × 3600)
     assert text.startswith("4 cell(s) to run: about 3.2 h of cell time"), text
     assert "; 1 of variants with none of their kind finished (new) at their kind's median" in text
+    assert text.endswith("\nby variant (h of cell time): dear 1.8, new 1.0, cheap 0.3"), text
 
 
 @pytest.mark.slow
