@@ -156,6 +156,17 @@ reused: latent models' frames read relative to the observed start frame (since t
 orientations scored up to the quaternion's sign (since study version 5's record of 357 cells,
 whose lever-pull errors counted the sign jumps of Meta-World's lever quaternion)."""
 
+def _store_sizes(sizes: tuple[int, ...], loop: tuple[str, ...], *variants: tuple) -> tuple[Variant, ...]:
+    """Each variant again on fewer training episodes (same validation and test episodes), training
+    seed 0 on every task: three seeds would triple the dearest part of a profile (docs/study.md)."""
+    return tuple(Variant(f"{name}-{n}ep", (*args, "--train-episodes", str(n)), role, dt, ours_args=loop,
+                         subset_of=name, store=store, scored_on="main" if store != "main" else "", seeds=(0,))
+                 for n in sizes for name, args, role, dt, store in variants)
+
+
+_DEFAULT_SIZES = (9, 19, 38)
+"""The default store's curve over store size: an eighth, a quarter and half of its 75 training episodes."""
+
 _TINY_ARCH = ("--arch.enc-dim", "32", "--arch.mlp-dim", "32", "--arch.latent-dim", "16", "--arch.num-q", "2")
 _TINY_MPPI = ("--mppi.iterations", "1", "--mppi.num-samples", "16", "--mppi.num-elites", "4",
               "--mppi.num-pi-trajs", "2")
@@ -211,8 +222,11 @@ DEFAULT = Profile(
     # 3 000 updates: the main job's budget, which the offline recipe's targets were met with; at 2 000 the
     # handle-pull prior's validation success was 0.26 (0.77 at 3 000).
     train_args=("--updates", "3000", "--checkpoint-every", "500", "--batch-size", "256"),
-    variants=_variants(("--mts3.window", "11", "--mts3.sequence-windows", "8", "--batch-size", "64"),
-                       ("2.5ms", "5ms", "10ms", "25ms", "50ms"), _LONG_GRID, ()),
+    variants=(*_variants(("--mts3.window", "11", "--mts3.sequence-windows", "8", "--batch-size", "64"),
+                         ("2.5ms", "5ms", "10ms", "25ms", "50ms"), _LONG_GRID, ()),
+              *_store_sizes(_DEFAULT_SIZES, (), ("tawm-euler", ("--model", "tawm", "--arch.integrator", "euler"),
+                                                 "time-aware", None, "main"),
+                            ("fixed-25ms", ("--model", "fixed", "--dt.fixed", "25ms"), "baseline", 25.0, "main"))),
     # 100 as the main store, for the same reason (40 gave 3 validation episodes: every authors run refused).
     stores={"long-holds": (*LONG_HOLDS, "--episodes", "100")},
     pe_args=("--dt-grid", *_GRID, "--samples", "256", *_SCORING),
@@ -278,18 +292,10 @@ _OWN_PERIOD = ("--dt.per", "period")
 (docs/decisions.md: drawn per sample, the prior learned long holds' actions and scored 0)."""
 
 _SIZES = (19, 38, 75)
-"""Training episodes of question 3's curve over store size: an eighth, a quarter and half of a
-store's 150 (its full size is the variant itself): the time-aware model on the paper-regime store,
-the 25 ms baseline on its own fixed-rate store."""
+"""Training episodes of question 3's curve over store size on the paper-regime stores: an eighth, a
+quarter and half of a store's 150 (its full size is the variant itself): the time-aware model on the
+paper-regime store, the 25 ms baseline on its own fixed-rate store."""
 _SIZE_LOOP = ("--dt-grid", "25ms", "100ms", "200ms")
-
-
-def _store_sizes(*variants: tuple) -> tuple[Variant, ...]:
-    """Each variant again on fewer training episodes (same validation and test episodes), training
-    seed 0 on every task: three seeds would triple the profile's dearest part (docs/study.md)."""
-    return tuple(Variant(f"{name}-{n}ep", (*args, "--train-episodes", str(n)), role, dt, ours_args=_SIZE_LOOP,
-                         subset_of=name, store=store, scored_on="main" if store != "main" else "", seeds=(0,))
-                 for n in _SIZES for name, args, role, dt, store in variants)
 
 
 PAPER_REGIME = Profile(
@@ -318,7 +324,7 @@ PAPER_REGIME = Profile(
                 "time-aware", seeds=(0,)),
         Variant("tawm-euler-tdmpc2-planner", (), "time-aware", model_from="tawm-euler", ours_args=_TDMPC2_OURS,
                 seeds=(0,)),
-        *_store_sizes(("tawm-euler", _EULER_REGIME, "time-aware", None, "main"),
+        *_store_sizes(_SIZES, _SIZE_LOOP, ("tawm-euler", _EULER_REGIME, "time-aware", None, "main"),
                       ("fixed-25ms-own-store", _FIXED_25, "baseline", 25.0, "fixed-25ms")),
     ),
     stores={"fixed-25ms": FIXED_25MS_STORE, "long-holds": (*LONG_HOLDS, "--episodes", "200")},

@@ -201,6 +201,8 @@ def store_size_lines(sizes: pd.DataFrame) -> list[str]:
     out.columns = [f"{c} episodes" for c in out.columns]
     out.index.name = "model \\ training episodes"
     periods = ", ".join(sorted(set(sizes.periods_ms)))
+    seeds = ", ".join(str(n) for n in sorted(set(sizes.n_seeds.astype(int))))
     return ["", f"Success at any step against the store's size (our stepping, pooled over control periods {periods} ms; "
-            "the same validation and test episodes at every size; 95 % intervals over training seeds, then episodes):",
+            f"{seeds} training seed(s) per task at every size, the same validation and test episodes; 95 % intervals "
+            "over training seeds, then episodes):",
             "", out.to_markdown(), ""]

@@ -94,9 +94,9 @@ def lines(profile: Profile) -> list[str]:
 
 
 def ablations(profile: Profile) -> list[Variant]:
-    """The variants trained on fewer seeds than the profile's: one change at a time from the
-    authors' configuration (empty for a profile without them)."""
-    return [v for v in profile.variants if v.seeds]
+    """The variants trained on fewer seeds than the profile's, besides the store-size curve's: one
+    change at a time from the authors' configuration (empty for a profile without them)."""
+    return [v for v in profile.variants if v.seeds and not v.subset_of]
 
 
 def difference(v: Variant, ref: Variant, profile: Profile) -> str:

@@ -250,7 +250,8 @@ def learning_curves(pe: pd.DataFrame, episodes: pd.DataFrame, dt_ms: float) -> p
 def store_size(episodes: pd.DataFrame, sizes: dict[str, tuple[str, int]]) -> pd.DataFrame:
     """Success at any step (protocol ours, selected checkpoints) of each model against its training
     episodes: ``sizes`` maps a variant to (the model it repeats, its training episodes). Pooled over
-    the control periods every size of a model was run at, each at its better mode."""
+    the control periods every size of a model was run at, each at its better mode, and over the
+    (training seed, task) runs its smaller stores have (the whole store's other seeds left out)."""
     cols = ["model", "train_episodes", "periods_ms", "value", "ci_low", "ci_high", "n_seeds", "n_tasks", "n"]
     if episodes.empty:
         return pd.DataFrame(columns=cols)
@@ -259,6 +260,10 @@ def store_size(episodes: pd.DataFrame, sizes: dict[str, tuple[str, int]]) -> pd.
     rows = []
     for model in sorted({m for m, _ in sizes.values()}):
         mine = ep[ep.variant.isin([v for v, (m, _) in sizes.items() if m == model])]
+        smaller = mine[mine.variant != model]
+        if not smaller.empty:  # every size on the training seeds and tasks the smaller stores ran
+            runs = set(zip(smaller.seed, smaller.task, strict=True))
+            mine = mine[[r in runs for r in zip(mine.seed, mine.task, strict=True)]]
         if mine.empty:
             continue
         per = mine.groupby("variant").dt_ms.apply(lambda d: frozenset(np.round(d.astype(float), 6)))

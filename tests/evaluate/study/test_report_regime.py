@@ -109,7 +109,7 @@ def test_the_curve_over_store_size_pools_the_periods_every_size_ran_at():
     assert points["tawm-euler"] == ("tawm-euler", 150) and points["fixed-25ms-own-store-19ep"] == ("fixed-25ms-own-store", 19)
     rows = []
     for variant, succeed in (("tawm-euler", 1.0), ("tawm-euler-19ep", 0.5)):
-        for seed in (0, 1):
+        for seed in ((0, 1, 2) if variant == "tawm-euler" else (0, 1)):  # seed 2: the full store only, left out
             for dt in ((25.0, 100.0, 200.0, 500.0) if variant == "tawm-euler" else (25.0, 100.0, 200.0)):
                 for e in range(4):
                     ok = 1.0 if dt == 500.0 else float(e < 4 * succeed)  # 500 ms: the full store only, left out
