@@ -324,6 +324,11 @@ PAPER_REGIME = Profile(
                 "time-aware", seeds=(0,)),
         Variant("tawm-euler-tdmpc2-planner", (), "time-aware", model_from="tawm-euler", ours_args=_TDMPC2_OURS,
                 seeds=(0,)),
+        # The same two changes from the configuration with behaviour cloning, whose prior is not 0 offline.
+        Variant("tawm-authors-code-bc-tdmpc2-planner", (), "time-aware", model_from="tawm-authors-code-bc",
+                ours_args=_TDMPC2_OURS, seeds=(0,)),
+        Variant("tawm-authors-code-bc-long-holds", ("--config", "authors", "--dt.curriculum-updates", "200", "400"),
+                "time-aware", store="long-holds", scored_on="main", seeds=(0,)),
         *_store_sizes(_SIZES, _SIZE_LOOP, ("tawm-euler", _EULER_REGIME, "time-aware", None, "main"),
                       ("fixed-25ms-own-store", _FIXED_25, "baseline", 25.0, "fixed-25ms")),
     ),
@@ -346,6 +351,8 @@ PAPER_REGIME = Profile(
              ("behaviour cloning", "tawm-authors-code-bc", "tawm-authors-code-our-planner"),
              ("data: the long-hold store against one period per episode", "tawm-authors-code-long-holds",
               "tawm-authors-code-our-planner"),
+             ("planner, with behaviour cloning", "tawm-authors-code-bc-tdmpc2-planner", "tawm-authors-code-bc"),
+             ("data, with behaviour cloning", "tawm-authors-code-bc-long-holds", "tawm-authors-code-bc"),
              ("dynamics: the authors' flags in our recipe", "tawm-euler-authors-dynamics", "tawm-euler"),
              ("recipe and dynamics: ours against the authors'", "tawm-euler", "tawm-authors-code-our-planner")),
 )

@@ -101,12 +101,26 @@ def protocol_sentence(check: pd.DataFrame, profile: Profile) -> str | None:
                                                                    "median_time_to_success_s"))
     xa, xb = two("expert", "median_time_to_success_s")
     expert = f"; even the scripted expert needs {xa:.2f} s against {xb:.2f} s" if np.isfinite([xa, xb]).all() else ""
+    h = _store_h_ms(profile)
+    physics = (f"the physics runs at MuJoCo's 2.5 ms there and at the store's h = {h:g} ms under ours"
+               if abs(h - 2.5) > 1e-9 else "the physics runs at 2.5 ms under both")
     return (f"On {task}, {prim}'s success at a {ref:g} ms control period is {a:.2f} under our stepping and {b:.2f} "
             f"under the authors' (paper Δt {ref / 10:g} ms). Not the metric: at the last step they are {la:.2f} and "
             f"{lb:.2f}. Not the model: {'the same selected checkpoints plan under both' if same else 'the checkpoints differ'}, "
-            f"in episodes of {ea:.2f} s and {eb:.2f} s. It is the stepping and reset (Meta-World's own `env.step` and "
-            f"reset, docs/design.md §7): successes come later, {ta:.2f} s against {tb:.2f} s (median over the "
-            f"successful episodes){expert}, so fewer episodes succeed before they end.")
+            f"in episodes of {ea:.2f} s and {eb:.2f} s. Successes come later, {ta:.2f} s against {tb:.2f} s (median over "
+            f"the successful episodes){expert}. Besides Meta-World's own `env.step` and reset, the authors' stepping "
+            f"differs in what the model meets (docs/design.md §7): {physics}, and the observation's previous frame is "
+            "Meta-World's, 12.5 ms old, where the store's is one control period old. What each of these costs was "
+            "measured beside the study: docs/decisions.md, \"The authors' stepping\".")
+
+
+def _store_h_ms(profile: Profile) -> float:
+    """The main store's physics step h, ms (the collector's default when the profile names none)."""
+    from tawm_data.collect import CollectConfig
+    from tawm_data.common.units import parse_time
+
+    given = setup.arg(profile.collect_args, "--physics-dt")
+    return 1e3 * (parse_time(given) if given else CollectConfig.physics_dt)
 
 
 def ablation_table(profile: Profile, success: pd.DataFrame, error: pd.DataFrame,

@@ -42,7 +42,7 @@ def test_the_ablation_table_has_one_row_per_variant_and_says_what_differs():
     t = _tables()
     table = sections.ablation_table(PAPER_REGIME, t["success"], t["one_step_error"]).set_index("variant")
     assert list(table.index) == [v.name for v in setup.ablations(PAPER_REGIME)]
-    assert len(table) == 6 and "tawm-euler-tdmpc2-planner" in table.index
+    assert len(table) == 8 and "tawm-euler-tdmpc2-planner" in table.index
     assert table.loc["tawm-authors-code", "success, control period 500 ms"] == "0.4 [0.35, 0.45]"
     assert table.loc["tawm-authors-code-bc", "success, control period 25 ms"] == "0.6 [0.55, 0.65]"
     assert table.loc["tawm-authors-code-bc", "success, control period 100 ms"] == "—"  # not there yet
@@ -98,6 +98,8 @@ def test_two_steppings_at_one_control_period_are_told_apart_by_the_numbers():
                            "stepping and 0.30 under the authors' (paper Δt 2.5 ms). Not the metric: at the last step "
                            "they are 0.90 and 0.30.")
     assert "1.00 s against 1.90 s" in line and "even the scripted expert needs 0.45 s against 1.15 s" in line
+    assert "2.5 ms there and at the store's h = 0.5 ms under ours" in line and "12.5 ms old" in line
+    assert "runs at 2.5 ms under both" in sections.protocol_sentence(check, PAPER_REGIME)
     other = pd.DataFrame(_ep("tawm-euler", "ours", 0.9, 1.0) + _ep("tawm-euler", "tawm-paper", 0.3, 1.9, "c1"))
     assert "the checkpoints differ" in sections.protocol_sentence(sections.protocol_check(other, DEFAULT), DEFAULT)
 
