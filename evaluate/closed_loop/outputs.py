@@ -26,10 +26,12 @@ def _length(cfg) -> str:
 
 def settings_line(cfg, plan) -> str:
     m = cfg.mppi
-    previous = "Meta-World's previous frame" if cfg.paper_previous_frame == "metaworld" else "the previous agent step's frame"
-    proto = (f"protocol tawm-paper ({cfg.paper_steps} agent steps, success read at the last, {previous})"
-             if cfg.protocol == "tawm-paper"
-             else f"protocol ours (h = {format_ms(plan.physics_dt)}, episodes of {_length(cfg)})")
+    if cfg.protocol == "tawm-paper":
+        previous = ("Meta-World's previous frame" if cfg.paper_previous_frame == "metaworld"
+                    else "the previous agent step's frame")
+        proto = f"protocol tawm-paper ({cfg.paper_steps} agent steps, success read at the last, {previous})"
+    else:
+        proto = f"protocol ours (h = {format_ms(plan.physics_dt)}, episodes of {_length(cfg)})"
     line = f"{proto}; {cfg.episodes} episodes × {len(cfg.seeds)} seed(s) per cell"
     if "mppi" not in cfg.controllers:  # the MPPI settings would describe nothing that ran
         return line + "."
