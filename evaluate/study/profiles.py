@@ -117,6 +117,8 @@ class Profile:
     spectral_args: tuple[str, ...] = ()
     """Arguments of python -m evaluate.spectral (besides --store, --out) run on each task's main
     store; empty: no spectral cells."""
+    ablations_in: str = ""
+    """The profile whose variants take the authors' configuration apart one change at a time (named in the report)."""
     factors: tuple[tuple[str, str, str], ...] = ()
     """(factor, variant with it, variant without it): pairs differing in that factor alone (evaluate.study.verdict)."""
     cost: str = field(default="", compare=False)
@@ -240,6 +242,7 @@ DEFAULT = Profile(
                             *_CPU_MPPI),
     paper_protocol_variants=("tawm-euler", "tawm-rk4-paper", "tawm-authors", "fixed-25ms"),
     select_args=_SELECT,
+    ablations_in="paper-regime",
 )
 
 PAPER = Profile(

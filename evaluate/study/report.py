@@ -183,7 +183,10 @@ def _paper_section(profile: Profile, paper: pd.DataFrame, missing: list[str]) ->
             "with the selected checkpoint; *last step* is their metric, *any step* ours. Compare trends across paper "
             "Δt, not single values."
             + (f" Their Euler row is their configuration's, so it stands beside {profile.authors} as well as beside "
-               f"{profile.primary}." if profile.authors in set(paper.get("model", ())) else ""), "",
+               f"{profile.primary}." if profile.authors in set(paper.get("model", ())) else "")
+            + (f" Why {profile.authors} differs from their logs is tested one change at a time (recipe, planner, store, "
+               f"dynamics) in the `{profile.ablations_in}` profile: its report's section \"The authors' configuration, "
+               "one change at a time\"." if profile.ablations_in else ""), "",
             "- " + _missing(line, missing), "", sections.paper_wide(paper), "",
             "With intervals: [paper_comparison.csv](appendix/paper_comparison.csv).", ""]
 

@@ -157,6 +157,7 @@ def test_the_authors_row_is_their_mean_over_our_tasks_beside_their_nine():
     assert not np.allclose(euler.authors_our_tasks, euler.authors_nine_tasks)
     md = render(DEFAULT, {**_tables(FLAT, ERR, profile=DEFAULT), "paper": t}, NONE_MISSING)
     assert "their mean over handle-pull-v3, lever-pull-v3, sweep-into-v3 (the row to compare with)" in md
+    assert "tested one change at a time (recipe, planner, store, dynamics) in the `paper-regime` profile" in md
 
 
 def test_a_trend_needs_four_distinct_values():
