@@ -202,7 +202,8 @@ def _protocol_section(profile: Profile, check: pd.DataFrame | None) -> list[str]
 
 
 def _ablation_section(profile: Profile, t: dict[str, pd.DataFrame]) -> list[str]:
-    table = sections.ablation_table(profile, t["success"], t["one_step_error"])
+    table = sections.ablation_table(profile, t["success"], t["one_step_error"],
+                                    t.get("one_step_error_offset_removed", pd.DataFrame()))
     if table.empty:
         return []
     found = verdict.paragraph(t.get("factors", pd.DataFrame()))
@@ -317,6 +318,7 @@ def build_tables(cells: list[Cell], status: dict[str, dict], profile: Profile) -
     return {"cells": tables.cell_table(cells, status), "prediction_error": pe, "episodes": episodes,
             "validation": tables.validation_rows(cells, status), "selection": tables.selection_rows(cells, status),
             "one_step_error": tables.over_seeds(err), "success": success,
+            "one_step_error_offset_removed": tables.over_seeds(tables.one_step_error(pe, metric="frame_rmse_offset_removed")),
             "error_ahead": tables.over_seeds(ahead, by_ahead),
             "error_ahead_paired": tables.paired_error(ahead, profile.primary, others, by_ahead),
             "one_step_error_paired": tables.paired_error(err, profile.primary, others),

@@ -123,24 +123,30 @@ def _store_h_ms(profile: Profile) -> float:
     return 1e3 * (parse_time(given) if given else CollectConfig.physics_dt)
 
 
-def ablation_table(profile: Profile, success: pd.DataFrame, error: pd.DataFrame,
+def ablation_table(profile: Profile, success: pd.DataFrame, error: pd.DataFrame, shifted: pd.DataFrame | None = None,
                    periods: tuple[float, ...] = (25.0, 100.0, 200.0, 500.0)) -> pd.DataFrame:
     """One row per ablation variant: what differs from the authors' configuration, success (our
-    stepping, at any step) at ``periods`` and the one-step error at the reference control period."""
+    stepping, at any step) at ``periods`` and the one-step error at the reference control period,
+    also with each dimension's mean error removed (``shifted``: a latent moved by a known offset
+    reads out off by that offset: evaluate.prediction_error --offset-removed)."""
     variants = setup.ablations(profile)
     ref = next((v for v in profile.variants if v.name == profile.authors), None)
     if not variants or ref is None:
         return pd.DataFrame()
     ours = tables.best_mode(success[success.protocol == "ours"], False) if len(success) else success
     err = tables.best_mode(error, True) if len(error) else error
+    shifted = tables.best_mode(shifted, True) if shifted is not None and len(shifted) else pd.DataFrame()
     rows = []
     for v in variants:
         row = {"variant": v.name, "differs from " + ref.name: setup.difference(v, ref, profile)}
         s = answers.series(ours, v.name)
         for d in periods:
             row[f"success, control period {d:g} ms"] = answers.fmt(s.get(round(d, 6))) if round(d, 6) in s else "—"
-        e = answers.series(err, v.model_from or v.name).get(round(profile.reference_dt_ms, 6))
-        row[f"one-step error, control period {profile.reference_dt_ms:g} ms"] = answers.fmt(e) if e is not None else "—"
+        for label, table in (("one-step error", err), ("one-step error, offset removed", shifted)):
+            if label != "one-step error" and not len(table):
+                continue
+            e = answers.series(table, v.model_from or v.name).get(round(profile.reference_dt_ms, 6))
+            row[f"{label}, control period {profile.reference_dt_ms:g} ms"] = answers.fmt(e) if e is not None else "—"
         rows.append(row)
     return pd.DataFrame(rows)
 

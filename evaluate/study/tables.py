@@ -87,11 +87,12 @@ def selection_rows(cells: list[Cell], status: dict[str, dict]) -> pd.DataFrame:
 
 
 # -- aggregation ---------------------------------------------------------------------------------
-def one_step_error(pe: pd.DataFrame, final: bool = True) -> pd.DataFrame:
-    """One-step (H = 1) frame RMSE over all groups, per cell: variant, mode, task, seed, dt, update."""
+def one_step_error(pe: pd.DataFrame, final: bool = True, metric: str = "frame_rmse") -> pd.DataFrame:
+    """One-step (H = 1) frame RMSE over all groups, per cell: variant, mode, task, seed, dt, update
+    (``metric`` frame_rmse_offset_removed: each dimension's mean error removed first)."""
     if pe.empty:
         return pd.DataFrame(columns=[*KEY, "task", "seed", "update", "value", "ci_low", "ci_high"])
-    sel = pe[(pe.metric == "frame_rmse") & (pe.group == "overall") & (pe.horizon == 1)]
+    sel = pe[(pe.metric == metric) & (pe.group == "overall") & (pe.horizon == 1)]
     if final:
         sel = sel[sel.final.astype(bool)]
     sel = sel.assign(mode=sel["mode"].fillna("").replace("", "own"))
