@@ -43,6 +43,6 @@ def paragraph(rows: pd.DataFrame) -> str | None:
                     + "; ".join(parts))
         if g.verdict.isin(["better", "worse"]).any():
             moved.append(factor)
-    close = (f"What changes success: {', '.join(moved)}." if moved
+    close = (f"What changes success: {'; '.join(moved)}." if moved
              else "No single change moves success outside its interval at any period run so far.")
     return ". ".join(said) + ". " + close
