@@ -158,12 +158,13 @@ reused: latent models' frames read relative to the observed start frame (since t
 orientations scored up to the quaternion's sign (since study version 5's record of 357 cells,
 whose lever-pull errors counted the sign jumps of Meta-World's lever quaternion)."""
 
-def _store_sizes(sizes: tuple[int, ...], loop: tuple[str, ...], *variants: tuple) -> tuple[Variant, ...]:
+def _store_sizes(sizes: tuple[int, ...], loop: tuple[str, ...], *variants: Variant) -> tuple[Variant, ...]:
     """Each variant again on fewer training episodes (same validation and test episodes), training
     seed 0 on every task: three seeds would triple the dearest part of a profile (docs/study.md)."""
-    return tuple(Variant(f"{name}-{n}ep", (*args, "--train-episodes", str(n)), role, dt, ours_args=loop,
-                         subset_of=name, store=store, scored_on="main" if store != "main" else "", seeds=(0,))
-                 for n in sizes for name, args, role, dt, store in variants)
+    return tuple(Variant(f"{v.name}-{n}ep", (*v.train_args, "--train-episodes", str(n)), v.role, v.train_dt_ms,
+                         ours_args=loop, subset_of=v.name, store=v.store,
+                         scored_on="main" if v.store != "main" else "", seeds=(0,))
+                 for n in sizes for v in variants)
 
 
 _DEFAULT_SIZES = (9, 19, 38)
@@ -213,6 +214,9 @@ _SELECT = ("--seeds", "1", "--episodes", "20")
 """Controller checkpoint chosen by the prior's success on validation seed 1 at 10-50 ms (the
 selection the README's table uses); every closed loop below reports other seeds."""
 
+_DEFAULT_VARIANTS = _variants(("--mts3.window", "11", "--mts3.sequence-windows", "8", "--batch-size", "64"),
+                              ("2.5ms", "5ms", "10ms", "25ms", "50ms"), _LONG_GRID, ())
+
 DEFAULT = Profile(
     name="default",
     description="the three default tasks, 3 seeds, preset-1 models (the authors' configuration: preset 5): the committed answer",
@@ -224,11 +228,8 @@ DEFAULT = Profile(
     # 3 000 updates: the main job's budget, which the offline recipe's targets were met with; at 2 000 the
     # handle-pull prior's validation success was 0.26 (0.77 at 3 000).
     train_args=("--updates", "3000", "--checkpoint-every", "500", "--batch-size", "256"),
-    variants=(*_variants(("--mts3.window", "11", "--mts3.sequence-windows", "8", "--batch-size", "64"),
-                         ("2.5ms", "5ms", "10ms", "25ms", "50ms"), _LONG_GRID, ()),
-              *_store_sizes(_DEFAULT_SIZES, (), ("tawm-euler", ("--model", "tawm", "--arch.integrator", "euler"),
-                                                 "time-aware", None, "main"),
-                            ("fixed-25ms", ("--model", "fixed", "--dt.fixed", "25ms"), "baseline", 25.0, "main"))),
+    variants=(*_DEFAULT_VARIANTS,
+              *_store_sizes(_DEFAULT_SIZES, (), *(v for v in _DEFAULT_VARIANTS if v.name in ("tawm-euler", "fixed-25ms")))),
     # 100 as the main store, for the same reason (40 gave 3 validation episodes: every authors run refused).
     stores={"long-holds": (*LONG_HOLDS, "--episodes", "100")},
     pe_args=("--dt-grid", *_GRID, "--samples", "256", *_SCORING),
@@ -301,6 +302,9 @@ paper-regime store, the 25 ms baseline on its own fixed-rate store."""
 _SIZE_LOOP = ("--dt-grid", "25ms", "100ms", "200ms")
 
 
+_REGIME_EULER = Variant("tawm-euler", _EULER_REGIME, "time-aware", curve=True)
+_OWN_STORE = Variant("fixed-25ms-own-store", _FIXED_25, "baseline", 25.0, store="fixed-25ms", scored_on="main")
+
 PAPER_REGIME = Profile(
     name="paper-regime",
     description="control periods 10-500 ms (the paper's Δt 1-50 ms): the three default tasks, 3 seeds, one period per episode",
@@ -309,10 +313,10 @@ PAPER_REGIME = Profile(
     collect_args=PERIOD_STORE,
     train_args=("--updates", "3000", "--checkpoint-every", "500", "--batch-size", "256"),
     variants=(
-        Variant("tawm-euler", _EULER_REGIME, "time-aware", curve=True),
+        _REGIME_EULER,
         Variant("fixed-25ms", (*_FIXED_25, *_OWN_PERIOD), "baseline", 25.0, curve=True),
         Variant("fixed-100ms", ("--model", "fixed", "--dt.fixed", "100ms", *_OWN_PERIOD), "baseline", 100.0),
-        Variant("fixed-25ms-own-store", _FIXED_25, "baseline", 25.0, store="fixed-25ms", scored_on="main"),
+        _OWN_STORE,
         # The authors' configuration as their code runs it, then one change at a time (seed 0).
         Variant("tawm-authors-code", _AUTHORS_CODE, "time-aware", ours_args=_TDMPC2_OURS, paper_args=_TDMPC2_PAPER,
                 seeds=(0,)),
@@ -332,8 +336,7 @@ PAPER_REGIME = Profile(
                 ours_args=_TDMPC2_OURS, seeds=(0,)),
         Variant("tawm-authors-code-bc-long-holds", ("--config", "authors", "--dt.curriculum-updates", "200", "400"),
                 "time-aware", store="long-holds", scored_on="main", seeds=(0,)),
-        *_store_sizes(_SIZES, _SIZE_LOOP, ("tawm-euler", _EULER_REGIME, "time-aware", None, "main"),
-                      ("fixed-25ms-own-store", _FIXED_25, "baseline", 25.0, "fixed-25ms")),
+        *_store_sizes(_SIZES, _SIZE_LOOP, _REGIME_EULER, _OWN_STORE),
     ),
     stores={"fixed-25ms": FIXED_25MS_STORE, "long-holds": (*LONG_HOLDS, "--episodes", "200")},
     pe_args=_REGIME_PE,

@@ -135,16 +135,16 @@ def ablation_table(profile: Profile, success: pd.DataFrame, error: pd.DataFrame,
         return pd.DataFrame()
     ours = tables.best_mode(success[success.protocol == "ours"], False) if len(success) else success
     err = tables.best_mode(error, True) if len(error) else error
-    shifted = tables.best_mode(shifted, True) if shifted is not None and len(shifted) else pd.DataFrame()
+    errors = {"one-step error": err}
+    if shifted is not None and len(shifted):
+        errors["one-step error, offset removed"] = tables.best_mode(shifted, True)
     rows = []
     for v in variants:
         row = {"variant": v.name, "differs from " + ref.name: setup.difference(v, ref, profile)}
         s = answers.series(ours, v.name)
         for d in periods:
             row[f"success, control period {d:g} ms"] = answers.fmt(s.get(round(d, 6))) if round(d, 6) in s else "—"
-        for label, table in (("one-step error", err), ("one-step error, offset removed", shifted)):
-            if label != "one-step error" and not len(table):
-                continue
+        for label, table in errors.items():
             e = answers.series(table, v.model_from or v.name).get(round(profile.reference_dt_ms, 6))
             row[f"{label}, control period {profile.reference_dt_ms:g} ms"] = answers.fmt(e) if e is not None else "—"
         rows.append(row)
