@@ -13,7 +13,8 @@ import torch
 from torch import nn
 
 from tawm_data.common.errors import UserError
-from tawm_data.resampling.resample import FRAME_DIM, STATIC_STD
+from tawm_data.common.observation import FRAME_DIM
+from tawm_data.resampling.resample import STATIC_STD
 from tawm_models.config import LearnerConfig, ModelConfig
 from tawm_models.entropy import ENTROPY
 from tawm_models.world_model import WorldModel

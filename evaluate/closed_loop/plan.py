@@ -21,6 +21,7 @@ from evaluate.closed_loop.paired import (
 from evaluate.common.grids import parse_grid
 from tawm_data.common.errors import UserError
 from tawm_data.common.executors import check_scheduler
+from tawm_data.common.observation import ACTION_DIM, OBS_DIM
 from tawm_data.common.paths import check_writable
 from tawm_data.common.units import format_ms, steps_of
 from tawm_data.recording.tasks import MAX_PHYSICS_DT, MIN_PHYSICS_DT, check_task
@@ -76,9 +77,9 @@ def read_model(arg: str) -> ModelEntry:
     if not d.plans_alone:
         raise UserError(f"{d.file} is a {d.kind!r} checkpoint, not a TD-MPC2 world model: MPPI needs "
                         "reward, value and policy heads (an MTS3 run plans as --mts3 PATH --mts3-value TDMPC2_PATH)")
-    if (d.obs_dim, d.action_dim) != (39, 4):
+    if (d.obs_dim, d.action_dim) != (OBS_DIM, ACTION_DIM):
         raise UserError(f"{d.file} takes {d.obs_dim}-D observations and {d.action_dim}-D actions; "
-                        "Meta-World's are 39-D and 4-D")
+                        f"Meta-World's are {OBS_DIM}-D and {ACTION_DIM}-D")
     return ModelEntry(label or d.label, d.file, file_sha256(d.file), d.task, d.train_dt is None, d.train_dt,
                       d.dt_range, float(DEFAULT_PHYSICS_DT if d.physics_dt is None else d.physics_dt))
 

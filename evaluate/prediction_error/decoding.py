@@ -16,7 +16,8 @@ import torch
 from evaluate.prediction_error.model_base import ModelPredictor
 from evaluate.prediction_error.references import Rollout, sequence_rows
 from tawm_data.common.errors import UserError
-from tawm_data.resampling.resample import FRAME_DIM, Dataset
+from tawm_data.common.observation import FRAME_DIM
+from tawm_data.resampling.resample import Dataset
 from tawm_models.loaded import LoadedModel, Period
 
 

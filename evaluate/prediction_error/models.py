@@ -18,7 +18,8 @@ from evaluate.common.metrics import frame_scale
 from evaluate.prediction_error.model_base import ModelPredictor
 from evaluate.prediction_error.references import Rollout, sequence_rows
 from tawm_data.common.errors import UserError
-from tawm_data.resampling.resample import FRAME_DIM, Dataset
+from tawm_data.common.observation import FRAME_DIM
+from tawm_data.resampling.resample import Dataset
 from tawm_models.loaded import LoadedModel, Period
 
 READOUT_ROWS, READOUT_MAX_STEPS, READOUT_CHECK_EVERY, READOUT_PATIENCE = 20000, 3000, 100, 5

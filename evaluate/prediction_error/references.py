@@ -11,7 +11,8 @@ from typing import Protocol
 import numpy as np
 
 from evaluate.common.metrics import nearer_sign
-from tawm_data.resampling.resample import FRAME_DIM, Dataset
+from tawm_data.common.observation import FRAME_DIM
+from tawm_data.resampling.resample import Dataset
 from tawm_models.loaded.periods import Period
 
 

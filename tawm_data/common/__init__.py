@@ -1,1 +1,2 @@
-"""The bottom room every other room may use: errors, units, paths, provenance, executors, rendering."""
+"""The bottom room every other room may use: errors, units, paths, observation sizes, provenance,
+executors, rendering."""

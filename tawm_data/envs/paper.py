@@ -16,6 +16,7 @@ from typing import Any, Literal
 import numpy as np
 
 from tawm_data.common.errors import UserError
+from tawm_data.common.observation import FRAME, PREVIOUS_FRAME
 from tawm_data.common.rendering import DEFAULT_CAMERA, DEFAULT_SIZE
 from tawm_data.common.units import format_ms
 from tawm_data.envs.base import MetaWorldTaskEnv, seconds
@@ -108,8 +109,7 @@ class PaperEnv(MetaWorldTaskEnv):
         self._steps += 1
         obs = np.array(obs, dtype=np.float64)
         if self.previous_frame == "agent-step":
-            n = (obs.size - 3) // 2  # [frame, previous frame, goal (3)]
-            obs[n:2 * n] = self._last[:n]
+            obs[PREVIOUS_FRAME] = self._last[FRAME]
         self._last = obs
         return (self._observation(obs), reward, False, self._steps >= self.n_steps,
                 self._info(bool(info["success"])))

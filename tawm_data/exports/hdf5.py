@@ -17,10 +17,11 @@ import numpy as np
 import zarr
 
 from tawm_data.common.errors import UserError
+from tawm_data.common.observation import ACTION_DIM, OBS_DIM
 from tawm_data.common.units import format_ms
 from tawm_data.exports.layout import describe
 from tawm_data.resampling.chains import chains, whole_episodes
-from tawm_data.resampling.resample import ACTION_DIM, OBS_DIM, Dataset
+from tawm_data.resampling.resample import Dataset
 from tawm_data.storage.store import DATA_KEYS, META_CHUNK, META_KEYS, ROW_CHUNK, Layout, Store
 
 STORE_FORMAT = "tawm-store-hdf5/1"

@@ -17,10 +17,11 @@ from typing import Any
 import numpy as np
 
 from tawm_data.common.errors import UserError
+from tawm_data.common.observation import ACTION_DIM, OBS_DIM
 from tawm_data.common.units import format_ms
 from tawm_data.exports.layout import describe
 from tawm_data.resampling.chains import chain_rows
-from tawm_data.resampling.resample import ACTION_DIM, OBS_DIM, Dataset
+from tawm_data.resampling.resample import Dataset
 
 
 def require_minari() -> None:

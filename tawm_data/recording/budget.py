@@ -11,8 +11,8 @@ import shutil
 from pathlib import Path
 
 from tawm_data.common.errors import UserError
+from tawm_data.common.observation import ACTION_DIM, FRAME_DIM
 
-FRAME, ACTION = 18, 4
 DISK_FRACTION = 0.5  # compressed / raw, on the low side of what zstd reaches on recorded stores
 PLAN_BYTES_PER_EPISODE = 200  # one planned EpisodeJob and its behaviour label (measured: ~175)
 GB = 1e9
@@ -21,7 +21,7 @@ GB = 1e9
 def row_bytes(state_size: int) -> int:
     """Bytes of one row of every data array (sim_state f8, frame f4, action f4, time f8,
     hold i8, reward f4, success bool)."""
-    return 8 * state_size + 4 * FRAME + 4 * ACTION + 8 + 8 + 4 + 1
+    return 8 * state_size + 4 * FRAME_DIM + 4 * ACTION_DIM + 8 + 8 + 4 + 1
 
 
 def available_memory() -> int | None:

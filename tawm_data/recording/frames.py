@@ -16,6 +16,7 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from tawm_data.common.observation import FRAME_DIM
 from tawm_data.recording.tasks import draw_layout
 
 N_PROBES = 8
@@ -107,7 +108,7 @@ class FrameGatherer:
     def _assemble(self, bufs: dict[str, np.ndarray]) -> np.ndarray:
         spec = self.spec
         n = len(bufs["xpos"])
-        out = np.zeros((n, 18))
+        out = np.zeros((n, FRAME_DIM))
         index = self._index
         xpos = bufs["xpos"]
         out[:, 0:3] = xpos[:, index["xpos"][spec.hand]]

@@ -15,6 +15,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from tawm_data.common.observation import FRAME_DIM
 from tawm_data.recording import physics
 from tawm_data.recording.batch_labels import batch_label, label_rows
 from tawm_data.recording.evaluation import StateEvaluator, observation
@@ -60,7 +61,7 @@ class Recorder:
         self.state_size = mujoco.mj_stateSize(env.model, physics.STATE_SPEC)
 
     def _frames_fallback(self, states: np.ndarray) -> np.ndarray:
-        env, out = self.env, np.empty((len(states), 18))
+        env, out = self.env, np.empty((len(states), FRAME_DIM))
         scratch = mujoco.MjData(env.model)
         live, env.data = env.data, scratch
         try:

@@ -17,10 +17,10 @@ import numpy as np
 import torch
 
 from tawm_data.common.errors import UserError
+from tawm_data.common.observation import ACTION_DIM, OBS_DIM
 from tawm_data.common.units import format_ms, steps_of
 from tawm_data.storage.store import Store
 
-OBS_DIM, FRAME_DIM, ACTION_DIM = 39, 18, 4
 STATIC_STD = 1e-4
 """A frame dimension whose training std is below this (0.1 mm, ~0.01° of a quaternion) is static:
 left out of the evaluations' errors and the frame loss, whose std would score jitter (docs/decisions.md)."""

@@ -22,6 +22,7 @@ import zarr
 from zarr.codecs import ZstdCodec
 
 from tawm_data.common.errors import UserError
+from tawm_data.common.observation import ACTION_DIM, FRAME_DIM
 from tawm_data.storage.invariants import array_problems, meta_problems
 
 SCHEMA = "tawm-store/1"
@@ -44,8 +45,8 @@ class Layout:
 def _data_specs(layout: Layout) -> dict[str, tuple[tuple[int, ...], Any, Any]]:
     return {
         "sim_state": ((layout.state_size,), "f8", np.nan),
-        "frame": ((18,), "f4", np.nan),
-        "action": ((4,), "f4", np.nan),
+        "frame": ((FRAME_DIM,), "f4", np.nan),
+        "action": ((ACTION_DIM,), "f4", np.nan),
         "time": ((), "f8", np.nan),
         "hold": ((), "i8", -1),
         # Beyond the contract: Meta-World's reward and success for arriving at the row.
