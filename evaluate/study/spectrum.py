@@ -17,10 +17,10 @@ def spectral_rows(cells: list[Cell], status: dict[str, dict]) -> pd.DataFrame:
     """Per task, Δt_max of its first power fraction over all episodes, from velocity and from position spectra."""
     rows = []
     for c in cells:
-        path = Path(c.out) / "summary.csv"
+        path = Path(c.out) / "summary.parquet"  # the record keeps parquet tables, not csv
         if c.stage != "spectral" or status[c.name]["status"] not in FINISHED or not path.exists():
             continue
-        df = pd.read_csv(path)
+        df = pd.read_parquet(path)
         df = df[(df.behaviour == "all") & (df.fraction == df.fraction.max())]
         row = {"task": c.facts["task"], "fraction": float(df.fraction.max())}
         for basis, part in df.groupby("basis"):

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from evaluate.study.cells import Cell
 from evaluate.study.profiles import PAPER_REGIME
-from evaluate.study.spectrum import first_fall, section, sentence
+from evaluate.study.spectrum import first_fall, section, sentence, spectral_rows
 
 
 def _episodes(success: dict[float, float], n: int = 60, mode: str = "direct") -> pd.DataFrame:
@@ -39,3 +40,14 @@ def test_the_sentence_places_the_fall_against_both_recommendations():
     lines = section(PAPER_REGIME, spectral, _episodes({25.0: 0.9, 50.0: 0.2}))
     assert lines[0].startswith("## Does the spectrum") and any("at 50 ms" in ln for ln in lines)
     assert any(ln.startswith("- sweep-into-v3: no spectrum yet") for ln in lines)
+
+
+def test_a_restored_spectrum_is_read_from_the_table_the_record_keeps(tmp_path):
+    """A restored study has the spectral cell's parquet tables only (its csv copies are left out)."""
+    summary = pd.DataFrame([{"task": "lever-pull-v3", "behaviour": "all", "basis": basis, "fraction": 0.99,
+                             "dt_max_ms": dt, "dt_max_ci_low_ms": dt - 1, "dt_max_ci_high_ms": dt + 1}
+                            for basis, dt in (("position", 134.0), ("velocity", 19.6))])
+    summary.to_parquet(tmp_path / "summary.parquet")
+    cell = Cell("spectral/lever-pull-v3", "spectral", (), out=str(tmp_path), facts={"task": "lever-pull-v3"})
+    rows = spectral_rows([cell], {cell.name: {"status": "reused"}})
+    assert rows.loc[0, "dt_max_velocity_ms"] == 19.6 and rows.loc[0, "dt_max_position_ms"] == 134.0
