@@ -19,6 +19,8 @@ import shutil
 import tarfile
 from pathlib import Path
 
+import pandas as pd
+
 from evaluate.study.cells import FINISHED, STUDY_VERSION, Cell, marker_file
 from evaluate.study.profiles import Profile
 from tawm_data.common.errors import UserError
@@ -28,6 +30,9 @@ KEEP = ("*.parquet", "metrics.csv", "selection.csv", "config.json", "provenance.
 Left out: checkpoints (the select cell's link among them), stores, figures, csv copies of the
 parquet tables, per-episode files."""
 MANIFEST = "record.json"
+REPRODUCIBLE = {"train": ("metrics.csv", ("wall_s",)), "select": ("selection.csv", ())}
+"""Per stage, the kept file a cell run again must write anew to the value, and its columns that may
+differ (times); a training run's folder also holds its selection's files, which it does not write."""
 
 
 def _pack(target: Path, entries: dict[str, bytes]) -> None:
@@ -152,6 +157,27 @@ def restore(record: Path, out: Path, markers: dict[str, dict]) -> None:
             (out / rel).parent.mkdir(parents=True, exist_ok=True)
             (out / rel).write_bytes(packed[f"files/{Path(rel).as_posix()}"])
         (out / "cells" / marker_file(name)).write_text(json.dumps(marker, indent=1) + "\n")
+
+
+def reproduced(restored: dict, out: Path) -> bool | None:
+    """Whether a revived cell, run again into ``out``, wrote the values its record kept (its
+    validation losses and checkpoint selection, times aside); None: it kept nothing to compare.
+    Another CPU can train another model from the same seed, and then the record's other cells
+    describe the first model while the cells run from now on use the second."""
+    file, times = REPRODUCIBLE.get(restored.get("stage", ""), ("", ()))
+    names = [rel for rel in restored.get("kept", ()) if Path(rel).name == file]
+    if not names or "restored_from" not in restored:
+        return None
+    packed = _unpack(Path(restored["restored_from"]), markers=False)
+    for rel in names:
+        if f"files/{rel}" not in packed:
+            return None
+        if not (out / rel).exists():
+            return False
+        old = pd.read_csv(io.BytesIO(packed[f"files/{rel}"])).drop(columns=list(times), errors="ignore")
+        if not old.equals(pd.read_csv(out / rel).drop(columns=list(times), errors="ignore")):
+            return False
+    return True
 
 
 def light(marker: dict) -> bool:

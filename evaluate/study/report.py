@@ -130,6 +130,8 @@ def render(profile: Profile, t: dict[str, pd.DataFrame], missing: dict[str, list
              "**Setup**:", "", *setup.lines(profile), ""]
     gap = sections.missing_line(missing, t["success"], profile)
     lines += [gap, ""] if gap else []
+    redo = sections.recomputed_line(t["cells"])
+    lines += [redo, ""] if redo else []
     lines += [WORDS, "", f"## 1. {QUESTIONS['q1']}", ""]
     lines += ["- " + _missing(answers.q1_detail(q1[w], w, p, b, ref), missing[key]) for w, (*_, key) in m.items()]
     lines += ["", *_coverage(t["success"], p), *_tables_q1(profile, m)]

@@ -21,6 +21,7 @@ from evaluate.study.record import (
     in_order_of_need,
     not_reached,
     read_record,
+    reproduced,
     restore,
     revive,
     write_record,
@@ -81,12 +82,14 @@ def read_markers(cells_dir: Path, cells: list[Cell]) -> dict[str, dict]:
     return out
 
 
-def write_marker(cells_dir: Path, cell: Cell, result: dict, cfg: StudyConfig) -> dict:
+def write_marker(cells_dir: Path, cell: Cell, result: dict, cfg: StudyConfig, restored: dict | None = None) -> dict:
     # workers/threads: a cell's wall time means little without how many ran beside it and on how many threads
     record = {"name": cell.name, "stage": cell.stage, "argv": list(cell.argv), "digest": cell.digest,
               "status": "done" if result["ok"] else "failed", "wall_s": round(result["wall_s"], 3),
               "workers": cfg.workers, "threads": cfg.threads,
               "error": result["error"], "log": result["log"], "finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    if restored is not None and result["ok"]:  # a recorded cell run again: did it give the recorded values?
+        record["reproduced"] = reproduced(restored, cfg.out_path())
     tmp = cells_dir / (cell.marker + ".tmp")
     tmp.write_text(json.dumps(record, indent=1))
     os.replace(tmp, cells_dir / cell.marker)  # atomic: a kill never leaves a half marker
@@ -147,7 +150,7 @@ def execute(cells: list[Cell], cfg: StudyConfig, cells_dir: Path, status: dict[s
             finished, _ = wait(list(pending), return_when=FIRST_COMPLETED)
             for fut in finished:
                 cell = pending.pop(fut)
-                status[cell.name] = write_marker(cells_dir, cell, fut.result(), cfg)
+                status[cell.name] = write_marker(cells_dir, cell, fut.result(), cfg, status[cell.name].get("restored"))
                 forget_inside(cells_dir, cell, status)
                 ran += 1
                 bar.update(1)

@@ -166,6 +166,16 @@ def missing_line(missing: dict[str, list[str]], success: pd.DataFrame, profile: 
             f"only the tasks and seeds both sides have): {'; '.join(parts)}. They are listed at the end.")
 
 
+def recomputed_line(cells: pd.DataFrame) -> str | None:
+    """Names the recorded cells that ran again here and did not give the record's values."""
+    differ = cells.cell[cells.reproduced.eq(False)] if "reproduced" in cells else []
+    if not len(differ):
+        return None
+    return ("**Recomputed differently**: " + ", ".join(f"`{n}`" for n in differ) + " ran again (the record keeps no "
+            "checkpoints) and did not reproduce the recorded validation losses or checkpoint selection, so the "
+            "cells recorded before it describe the first model and the cells run since then the second.")
+
+
 def checkpoint_note(t: dict[str, pd.DataFrame], primary: str, ref: float) -> str:
     """Question 1's selected checkpoint against question 3's last one, for the primary's success."""
     curves, success = t["learning_curves"], t["success"]

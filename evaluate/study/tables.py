@@ -23,7 +23,8 @@ AGG = [*KEY, "value", "ci_low", "ci_high", "n_seeds", "n_tasks"]
 def cell_table(cells: list[Cell], status: dict[str, dict]) -> pd.DataFrame:
     rows = [{"cell": c.name, "stage": c.stage, "status": status[c.name]["status"],
              "wall_s": status[c.name].get("wall_s", np.nan), "error": status[c.name].get("error", ""),
-             "digest": c.digest, "argv": " ".join(c.argv)} for c in cells]
+             "digest": c.digest, "argv": " ".join(c.argv), "reproduced": status[c.name].get("reproduced")}
+            for c in cells]
     return pd.DataFrame(rows)
 
 

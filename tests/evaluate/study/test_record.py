@@ -16,7 +16,8 @@ from evaluate.study import runner
 from evaluate.study.cells import marker_file, plan
 from evaluate.study.config import StudyConfig
 from evaluate.study.profiles import DEFAULT, SMOKE
-from evaluate.study.record import _unpack, write_record
+from evaluate.study.record import _unpack, reproduced, write_record
+from evaluate.study.sections import recomputed_line
 from tawm_data.common.errors import UserError
 
 NEEDED = "closed_loop/ours/tawm-euler/lever-pull-v3/seed0"
@@ -111,12 +112,14 @@ def test_a_cell_still_to_run_recomputes_exactly_the_left_out_inputs_it_needs(pub
     assert sorted(calls) == sorted([str(cfg.data_path() / "lever-pull-v3.zarr"), str(out / run), str(out / run),
                                     str(out / where)])
     assert again["executed"] == 4
+    for name in ("train/tawm-euler/lever-pull-v3/seed0", "select/tawm-euler/lever-pull-v3/seed0"):
+        assert again["status"][name]["reproduced"] is True  # checked, not assumed
     # A checkpoint's hash covers its provenance (when it was written), so it names the new file;
     # latency is wall time.
     episodes = [pd.read_parquet(root / where / "episodes.parquet").drop(columns=["checkpoint", "cell_id", "latency_ms"])
                 for root in (out, first)]
     pd.testing.assert_frame_equal(*episodes)
-    metrics = [pd.read_csv(root / run / "metrics.csv").filter(like="loss") for root in (out, first)]
+    metrics = [pd.read_csv(root / run / "metrics.csv").drop(columns="wall_s") for root in (out, first)]
     pd.testing.assert_frame_equal(*metrics)
     for table in ("selection", "success", "validation"):
         pd.testing.assert_frame_equal(*[pd.read_parquet(root / "tables" / f"{table}.parquet").drop(columns="wall_s", errors="ignore")
@@ -255,3 +258,20 @@ def test_a_study_stopped_before_a_revived_cell_keeps_that_cell_finished(publishe
     assert set(states.values()) == {"reused", "not run"} and list(states.values()).count("not run") == 1
     manifest = json.loads((tmp_path / "docs" / "results" / "record" / "record.json").read_text())
     assert set(manifest["cells"]) == set(states) - {NEEDED}
+
+
+def test_a_recomputed_cell_is_checked_against_the_values_its_record_kept(tmp_path):
+    rel, head = "runs/r/metrics.csv", "update,split,wall_s,metric,value\n"
+    (tmp_path / "record" / "files" / "runs" / "r").mkdir(parents=True)
+    (tmp_path / "record" / "files" / rel).write_text(head + "500,val,1.0,reward,0.25\n")
+    (tmp_path / "out" / "runs" / "r").mkdir(parents=True)
+    marker = {"stage": "train", "kept": [rel, "runs/r/config.json", "runs/r/selection/selection.csv"],
+              "restored_from": str(tmp_path / "record")}
+    (tmp_path / "out" / rel).write_text(head + "500,val,9.0,reward,0.25\n")
+    assert reproduced(marker, tmp_path / "out") is True  # its time aside; the selection inside is not its own
+    (tmp_path / "out" / rel).write_text(head + "500,val,1.0,reward,0.2500001\n")
+    assert reproduced(marker, tmp_path / "out") is False
+    assert reproduced({**marker, "kept": ["runs/r/config.json"]}, tmp_path / "out") is None
+    cells = pd.DataFrame({"cell": ["train/a", "select/a", "collect/t"], "reproduced": [False, True, None]})
+    assert "`train/a`" in recomputed_line(cells) and "select/a" not in recomputed_line(cells)
+    assert recomputed_line(cells.assign(reproduced=[True, True, None])) is None
