@@ -165,7 +165,9 @@ def _tables_q1(profile: Profile, m: dict) -> list[str]:
              "RMSE over the frame's moving dimensions, each in units of its training-split std; an object's orientation "
              "is scored up to its quaternion's sign. Every model and measure, with counts: "
              "[success.csv](appendix/success.csv), [one_step_error.csv](appendix/one_step_error.csv), "
-             f"[error_ahead.csv](appendix/error_ahead.csv) (frame error {tables.AHEAD_S:g} s ahead).", ""]
+             f"[error_ahead.csv](appendix/error_ahead.csv) (frame error {tables.AHEAD_S:g} s ahead: at each period "
+             f"the horizon nearest it, with its length in `horizon_ms`; none where no horizon lies within "
+             f"{tables.AHEAD_TOLERANCE:.0%} of it).", ""]
     return lines
 
 

@@ -102,12 +102,15 @@ def one_step_error(pe: pd.DataFrame, final: bool = True, metric: str = "frame_rm
 
 AHEAD_S = 0.25
 """The physical horizon of the report's second prediction measure (the offline recipe's frame-error target)."""
+AHEAD_TOLERANCE = 0.25
+"""A period is read at the horizon nearest AHEAD_S only within this fraction of it (500 ms: one step is not 0.25 s)."""
 
 
 def error_ahead(pe: pd.DataFrame, seconds: float = AHEAD_S, final: bool = True) -> pd.DataFrame:
     """Frame RMSE over all groups ``seconds`` of simulated time ahead, per cell (the columns of
     :func:`one_step_error`): at each Δt the horizon closest to it among those every row of that Δt
-    was scored at, so all models of a Δt are read at the same horizon (20 ms: 12 steps, 240 ms)."""
+    was scored at, so all models of a Δt are read at the same horizon (20 ms: 12 steps, 240 ms); a
+    Δt with no such horizon within AHEAD_TOLERANCE of ``seconds`` (500 ms for 0.25 s) has no row."""
     columns = [*KEY, "task", "seed", "update", "value", "ci_low", "ci_high", "horizon_ms"]
     if pe.empty:
         return pd.DataFrame(columns=columns)
@@ -118,8 +121,8 @@ def error_ahead(pe: pd.DataFrame, seconds: float = AHEAD_S, final: bool = True) 
     for _, rows in sel.groupby("dt_ms"):
         by_model = rows.groupby(["variant", "mode", "task", "seed"], dropna=False)
         shared = set.intersection(*(set(g.horizon_ms) for _, g in by_model))
-        if shared:
-            best = min(shared, key=lambda h: (abs(h - 1000 * seconds), h))
+        best = min(shared, key=lambda h: (abs(h - 1000 * seconds), h)) if shared else None
+        if best is not None and abs(best - 1000 * seconds) <= AHEAD_TOLERANCE * 1000 * seconds:
             keep.append(rows[rows.horizon_ms == best])
     sel = pd.concat(keep) if keep else sel.iloc[:0]
     sel = sel.assign(mode=sel["mode"].fillna("").replace("", "own"))

@@ -282,10 +282,13 @@ def test_the_error_a_quarter_second_ahead_reads_every_model_at_one_shared_horizo
     pe = pd.DataFrame([row("tawm-euler", 20.0, h, h / 10) for h in (1, 5, 12, 20)] +
                       [row("hold", 20.0, h, h / 5) for h in (1, 12, 13)] +  # 13 steps: not every model has it
                       [row("tawm-euler", 50.0, h, 7.0 + h) for h in (1, 5)] +
+                      [row("tawm-euler", 500.0, 1, 3.0), row("tawm-euler", 300.0, 1, 2.0)] +  # 500 ms is not 0.25 s
                       [row("tawm-euler", 20.0, 12, 99.0, group="hand"), row("tawm-euler", 20.0, 12, 99.0, metric="frame_skill_cv")])
     got = tables.error_ahead(pe).set_index(["variant", "dt_ms"])
-    assert got.horizon_ms.to_dict() == {("tawm-euler", 20.0): 240.0, ("hold", 20.0): 240.0, ("tawm-euler", 50.0): 250.0}
-    assert got.value.to_dict() == {("tawm-euler", 20.0): 1.2, ("hold", 20.0): 2.4, ("tawm-euler", 50.0): 12.0}
+    assert got.horizon_ms.to_dict() == {("tawm-euler", 20.0): 240.0, ("hold", 20.0): 240.0, ("tawm-euler", 50.0): 250.0,
+                                        ("tawm-euler", 300.0): 300.0}
+    assert got.value.to_dict() == {("tawm-euler", 20.0): 1.2, ("hold", 20.0): 2.4, ("tawm-euler", 50.0): 12.0,
+                                   ("tawm-euler", 300.0): 2.0}
     assert set(got["mode"]) == {"own"}
 
     t = {**_tables(FLAT, ERR), "error_ahead": _rows({"tawm-euler": {5: 1.0, 25: 1.0, 50: 1.0},
