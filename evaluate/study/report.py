@@ -78,12 +78,13 @@ REFS = ("expert", "random")
 ERR_REFS = ("hold", "linear", "constant-velocity")
 
 
-def _missing(line: str | None, cells: list[str]) -> str:
+def _missing(line: str | None, cells: list[str], what: str = "") -> str:
     if line is not None:
         return line
+    head = f"Not answered by {what}" if what else "Not answered"
     shown = ", ".join(f"`{c}`" for c in cells[:4]) + (f" and {len(cells) - 4} more" if len(cells) > 4 else "")
-    return (f"Not answered: {len(cells)} computation(s) still missing ({shown})." if cells
-            else "Not answered: nothing planned.")
+    return (f"{head}: {len(cells)} computation(s) still missing ({shown})." if cells
+            else f"{head}: nothing planned.")
 
 
 def _metrics(profile: Profile, t: dict[str, pd.DataFrame]) -> dict[str, tuple[dict, pd.DataFrame, bool, str]]:
@@ -133,14 +134,14 @@ def render(profile: Profile, t: dict[str, pd.DataFrame], missing: dict[str, list
     redo = sections.recomputed_line(t["cells"])
     lines += [redo, ""] if redo else []
     lines += [WORDS, "", f"## 1. {QUESTIONS['q1']}", ""]
-    lines += ["- " + _missing(answers.q1_detail(q1[w], w, p, b, ref), missing[key]) for w, (*_, key) in m.items()]
+    lines += ["- " + _missing(answers.q1_detail(q1[w], w, p, b, ref), missing[key], w) for w, (*_, key) in m.items()]
     lines += ["", *_coverage(t["success"], p), *_tables_q1(profile, m)]
     lines += [f"## 2. {QUESTIONS['q2']}", ""]
-    lines += ["- " + _missing(answers.q2(vs, p, hib, w), missing[key]) for w, (vs, _, hib, key) in m.items()]
+    lines += ["- " + _missing(answers.q2(vs, p, hib, w), missing[key], w) for w, (vs, _, hib, key) in m.items()]
     lines += ["", "All models, both steppings: ![success against control period](figures/success_vs_dt.png)", "",
               "![error against control period](figures/error_vs_dt.png)", ""]
     lines += [f"## 3. {QUESTIONS['q3']}", ""]
-    lines += ["- " + _missing(answers.q3_detail(v, w, p, note), missing[key]) for w, (v, key, note) in q3.items()]
+    lines += ["- " + _missing(answers.q3_detail(v, w, p, note), missing[key], w) for w, (v, key, note) in q3.items()]
     lines += sections.store_size_lines(sizes)
     lines += ["", sections.checkpoint_note(t, p, ref), "", "![learning curves](figures/learning_curves.png)", "",
               "Every checkpoint's values: [learning_curves.csv](appendix/learning_curves.csv).", ""]

@@ -104,11 +104,13 @@ def protocol_sentence(check: pd.DataFrame, profile: Profile) -> str | None:
     h = _store_h_ms(profile)
     physics = (f"the physics runs at MuJoCo's 2.5 ms there and at the store's h = {h:g} ms under ours"
                if abs(h - 2.5) > 1e-9 else "the physics runs at 2.5 ms under both")
+    model = ("Not the model: the same selected checkpoints plan under both" if same else
+             "The model may differ too: the two steppings' cells planned with different checkpoint files")
+    timing = (f"Successes come later, {ta:.2f} s against {tb:.2f} s (median over the successful episodes)"
+              if np.isfinite([ta, tb]).all() else "No episode succeeds under one of them")
     return (f"On {task}, {prim}'s success at a {ref:g} ms control period is {a:.2f} under our stepping and {b:.2f} "
             f"under the authors' (paper Δt {ref / 10:g} ms). Not the metric: at the last step they are {la:.2f} and "
-            f"{lb:.2f}. Not the model: {'the same selected checkpoints plan under both' if same else 'the checkpoints differ'}, "
-            f"in episodes of {ea:.2f} s and {eb:.2f} s. Successes come later, {ta:.2f} s against {tb:.2f} s (median over "
-            f"the successful episodes){expert}. Besides Meta-World's own `env.step` and reset, the authors' stepping "
+            f"{lb:.2f}. {model}, in episodes of {ea:.2f} s and {eb:.2f} s. {timing}{expert}. Besides Meta-World's own `env.step` and reset, the authors' stepping "
             f"differs in what the model meets (docs/design.md §7): {physics}, and the observation's previous frame is "
             "Meta-World's, 12.5 ms old, where the store's is one control period old. What each of these costs was "
             "measured beside the study: docs/decisions.md, \"The authors' stepping\".")

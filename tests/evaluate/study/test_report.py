@@ -75,9 +75,10 @@ def test_falling_from_its_own_figure_is_reported_beside_the_verdict_not_in_it():
 def test_missing_rows_name_what_is_missing():
     missing = {**NONE_MISSING, "control": ["closed_loop/ours/tawm-euler/lever-pull-v3/seed0"]}
     md = render(SMOKE, _tables({}, ERR), missing)
-    assert "- Not answered: 1 computation(s) still missing (`closed_loop/ours/tawm-euler/lever-pull-v3/seed0`)." in md
+    assert "- Not answered by success: 1 computation(s) still missing (`closed_loop/ours/tawm-euler/lever-pull-v3/seed0`)." in md
     assert "**Missing**" in md and "1 closed-loop computation(s)" in md
-    assert "Not answered: nothing planned." in md  # learning curves: no rows, none named
+    assert "- Not answered by success at 25 ms over updates: nothing planned." in md  # no rows, none named
+    assert "Not answered: nothing planned." in md  # the answer at the top names no measure
     assert _lines(md, "- No by one-step error")
 
 

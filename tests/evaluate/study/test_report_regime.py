@@ -101,7 +101,11 @@ def test_two_steppings_at_one_control_period_are_told_apart_by_the_numbers():
     assert "2.5 ms there and at the store's h = 0.5 ms under ours" in line and "12.5 ms old" in line
     assert "runs at 2.5 ms under both" in sections.protocol_sentence(check, PAPER_REGIME)
     other = pd.DataFrame(_ep("tawm-euler", "ours", 0.9, 1.0) + _ep("tawm-euler", "tawm-paper", 0.3, 1.9, "c1"))
-    assert "the checkpoints differ" in sections.protocol_sentence(sections.protocol_check(other, DEFAULT), DEFAULT)
+    assert "The model may differ too: the two steppings' cells planned with different checkpoint files" in \
+        sections.protocol_sentence(sections.protocol_check(other, DEFAULT), DEFAULT)
+    never = pd.DataFrame(_ep("tawm-euler", "ours", 0.9, 1.0) + _ep("tawm-euler", "tawm-paper", 0.0, 1.9))
+    line = sections.protocol_sentence(sections.protocol_check(never, DEFAULT), DEFAULT)
+    assert "No episode succeeds under one of them" in line and "nan" not in line
 
 
 def test_the_curve_over_store_size_pools_the_periods_every_size_ran_at():
