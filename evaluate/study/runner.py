@@ -281,6 +281,8 @@ def run(cfg: StudyConfig, profile: Profile | None = None) -> dict:
     status = initial_status(cells, {**restored, **read_markers(out / "cells", cells)})
     revive(cells, status)
     wanted = selected(cells, cfg.only) if cfg.only else None  # checked before anything is written
+    if wanted is not None:  # a run retrained for a wanted cell replaces its folder: what lay inside runs again
+        wanted |= {n for n, s in status.items() if s.get("inside") in wanted}
     shown = cells if wanted is None else [c for c in cells if c.name in wanted or status[c.name]["status"] in FINISHED]
     if cfg.list:
         print(listing(shown, status))

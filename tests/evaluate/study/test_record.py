@@ -275,3 +275,17 @@ def test_a_recomputed_cell_is_checked_against_the_values_its_record_kept(tmp_pat
     cells = pd.DataFrame({"cell": ["train/a", "select/a", "collect/t"], "reproduced": [False, True, None]})
     assert "`train/a`" in recomputed_line(cells) and "select/a" not in recomputed_line(cells)
     assert recomputed_line(cells.assign(reproduced=[True, True, None])) is None
+
+
+def test_only_a_curve_point_still_reruns_the_selection_its_retrained_run_replaces(published, monkeypatch):
+    cfg, res, _ = published
+    _fresh_clone(cfg)
+    runner.run(dataclasses.replace(cfg, publish=None, restore=res["record"]), _profile())
+    point = NEEDED + "/update2"
+    (cfg.out_path() / "cells" / marker_file(point)).unlink()
+    calls = _ran(monkeypatch)
+    again = runner.run(dataclasses.replace(cfg, publish=None, only=(point,)), _profile())
+    run = cfg.out_path() / "runs" / "tawm-euler-lever-pull-v3-seed0"
+    assert calls.count(str(run)) == 2  # the training run, then the selection that lay inside its folder
+    assert (run / "selection" / "selection.csv").exists()
+    assert again["status"]["select/tawm-euler/lever-pull-v3/seed0"]["status"] == "done"
