@@ -159,25 +159,25 @@ def restore(record: Path, out: Path, markers: dict[str, dict]) -> None:
         (out / "cells" / marker_file(name)).write_text(json.dumps(marker, indent=1) + "\n")
 
 
-def reproduced(restored: dict, out: Path) -> bool | None:
-    """Whether a revived cell, run again into ``out``, wrote the values its record kept (its
-    validation losses and checkpoint selection, times aside); None: it kept nothing to compare.
+def kept_values(marker: dict, out: Path) -> dict[str, pd.DataFrame] | None:
+    """The values a rerun of a restored cell must write again (:data:`REPRODUCIBLE`), read from
+    ``out``, where the restore put them, before anything runs; None: it kept none."""
+    file, times = REPRODUCIBLE.get(marker.get("stage", ""), ("", ()))
+    found = {rel: pd.read_csv(out / rel).drop(columns=list(times), errors="ignore")
+             for rel in marker.get("kept", ()) if Path(rel).name == file and (out / rel).exists()}
+    return found or None
+
+
+def reproduced(before: dict[str, pd.DataFrame] | None, stage: str, out: Path) -> bool | None:
+    """Whether a revived cell, run again into ``out``, wrote the values it had kept (:func:`kept_values`):
+    its validation losses or its checkpoint selection, times aside; None: nothing to compare.
     Another CPU can train another model from the same seed, and then the record's other cells
     describe the first model while the cells run from now on use the second."""
-    file, times = REPRODUCIBLE.get(restored.get("stage", ""), ("", ()))
-    names = [rel for rel in restored.get("kept", ()) if Path(rel).name == file]
-    if not names or "restored_from" not in restored:
+    if not before:
         return None
-    packed = _unpack(Path(restored["restored_from"]), markers=False)
-    for rel in names:
-        if f"files/{rel}" not in packed:
-            return None
-        if not (out / rel).exists():
-            return False
-        old = pd.read_csv(io.BytesIO(packed[f"files/{rel}"])).drop(columns=list(times), errors="ignore")
-        if not old.equals(pd.read_csv(out / rel).drop(columns=list(times), errors="ignore")):
-            return False
-    return True
+    times = list(REPRODUCIBLE[stage][1])
+    return all((out / rel).exists() and old.equals(pd.read_csv(out / rel).drop(columns=times, errors="ignore"))
+               for rel, old in before.items())
 
 
 def light(marker: dict) -> bool:

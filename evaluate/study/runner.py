@@ -19,6 +19,7 @@ from evaluate.study.profiles import Profile, get_profile
 from evaluate.study.record import (
     forget_inside,
     in_order_of_need,
+    kept_values,
     not_reached,
     read_record,
     reproduced,
@@ -82,14 +83,13 @@ def read_markers(cells_dir: Path, cells: list[Cell]) -> dict[str, dict]:
     return out
 
 
-def write_marker(cells_dir: Path, cell: Cell, result: dict, cfg: StudyConfig, restored: dict | None = None) -> dict:
+def write_marker(cells_dir: Path, cell: Cell, result: dict, cfg: StudyConfig, extra: dict | None = None) -> dict:
     # workers/threads: a cell's wall time means little without how many ran beside it and on how many threads
     record = {"name": cell.name, "stage": cell.stage, "argv": list(cell.argv), "digest": cell.digest,
               "status": "done" if result["ok"] else "failed", "wall_s": round(result["wall_s"], 3),
               "workers": cfg.workers, "threads": cfg.threads,
               "error": result["error"], "log": result["log"], "finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
-    if restored is not None and result["ok"]:  # a recorded cell run again: did it give the recorded values?
-        record["reproduced"] = reproduced(restored, cfg.out_path())
+    record.update(extra or {})
     tmp = cells_dir / (cell.marker + ".tmp")
     tmp.write_text(json.dumps(record, indent=1))
     os.replace(tmp, cells_dir / cell.marker)  # atomic: a kill never leaves a half marker
@@ -118,6 +118,10 @@ def execute(cells: list[Cell], cfg: StudyConfig, cells_dir: Path, status: dict[s
     # No more in flight than there are workers: a process pool moves a queued cell into its call
     # queue at once, where cancel() cannot take it back, so a deeper window let every queued cell
     # (each up to a half-hour train) start after --stop-after.
+    # A recorded cell run again must give the recorded values: read them before a rerun replaces them
+    # (a training run replaces its selection's files too).
+    before = {c.name: kept_values(status[c.name]["restored"], cfg.out_path()) for c in todo
+              if "restored" in status[c.name]}
     window = max(cfg.workers, 1)
     ran, start, stopped = 0, time.perf_counter(), False
 
@@ -150,7 +154,10 @@ def execute(cells: list[Cell], cfg: StudyConfig, cells_dir: Path, status: dict[s
             finished, _ = wait(list(pending), return_when=FIRST_COMPLETED)
             for fut in finished:
                 cell = pending.pop(fut)
-                status[cell.name] = write_marker(cells_dir, cell, fut.result(), cfg, status[cell.name].get("restored"))
+                result = fut.result()
+                checked = ({"reproduced": reproduced(before[cell.name], cell.stage, cfg.out_path())}
+                           if cell.name in before and result["ok"] else None)
+                status[cell.name] = write_marker(cells_dir, cell, result, cfg, checked)
                 forget_inside(cells_dir, cell, status)
                 ran += 1
                 bar.update(1)

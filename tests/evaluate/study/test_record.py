@@ -16,7 +16,7 @@ from evaluate.study import runner
 from evaluate.study.cells import marker_file, plan
 from evaluate.study.config import StudyConfig
 from evaluate.study.profiles import DEFAULT, SMOKE
-from evaluate.study.record import _unpack, reproduced, write_record
+from evaluate.study.record import _unpack, kept_values, reproduced, write_record
 from evaluate.study.sections import recomputed_line
 from tawm_data.common.errors import UserError
 
@@ -261,17 +261,20 @@ def test_a_study_stopped_before_a_revived_cell_keeps_that_cell_finished(publishe
 
 
 def test_a_recomputed_cell_is_checked_against_the_values_its_record_kept(tmp_path):
-    rel, head = "runs/r/metrics.csv", "update,split,wall_s,metric,value\n"
-    (tmp_path / "record" / "files" / "runs" / "r").mkdir(parents=True)
-    (tmp_path / "record" / "files" / rel).write_text(head + "500,val,1.0,reward,0.25\n")
-    (tmp_path / "out" / "runs" / "r").mkdir(parents=True)
-    marker = {"stage": "train", "kept": [rel, "runs/r/config.json", "runs/r/selection/selection.csv"],
-              "restored_from": str(tmp_path / "record")}
-    (tmp_path / "out" / rel).write_text(head + "500,val,9.0,reward,0.25\n")
-    assert reproduced(marker, tmp_path / "out") is True  # its time aside; the selection inside is not its own
-    (tmp_path / "out" / rel).write_text(head + "500,val,1.0,reward,0.2500001\n")
-    assert reproduced(marker, tmp_path / "out") is False
-    assert reproduced({**marker, "kept": ["runs/r/config.json"]}, tmp_path / "out") is None
+    rel, head, out = "runs/r/metrics.csv", "update,split,wall_s,metric,value\n", tmp_path / "out"
+    (out / "runs" / "r").mkdir(parents=True)
+    (out / rel).write_text(head + "500,val,1.0,reward,0.25\n")  # as the restore left it
+    marker = {"stage": "train", "kept": [rel, "runs/r/config.json", "runs/r/selection/selection.csv"]}
+    before = kept_values(marker, out)
+    assert list(before) == [rel]  # the selection inside is not the training run's own
+    (out / rel).write_text(head + "500,val,9.0,reward,0.25\n")
+    assert reproduced(before, "train", out) is True  # its time aside
+    (out / rel).write_text(head + "500,val,1.0,reward,0.2500001\n")
+    assert reproduced(before, "train", out) is False
+    (out / rel).unlink()
+    assert reproduced(before, "train", out) is False
+    assert kept_values({**marker, "kept": ["runs/r/config.json"]}, out) is None
+    assert reproduced(None, "train", out) is None
     cells = pd.DataFrame({"cell": ["train/a", "select/a", "collect/t"], "reproduced": [False, True, None]})
     assert "`train/a`" in recomputed_line(cells) and "select/a" not in recomputed_line(cells)
     assert recomputed_line(cells.assign(reproduced=[True, True, None])) is None
