@@ -13,7 +13,7 @@ import torch
 from torch import nn
 
 from tawm_data.common.errors import UserError
-from tawm_data.common.observation import FRAME_DIM
+from tawm_data.common.observation import FRAME, FRAME_DIM
 from tawm_data.resampling.resample import STATIC_STD
 from tawm_models.config import LearnerConfig, ModelConfig
 from tawm_models.entropy import ENTROPY
@@ -163,7 +163,7 @@ class TDMPC2Learner:
 
         Static dimensions (std < STATIC_STD) are left out; a batch's own std made the loss diverge.
         """
-        frame = obs[..., :FRAME_DIM]
+        frame = obs[..., FRAME]
         std = self._frame_std(frame)
         keep = std >= STATIC_STD
         err = ((self.decoder(zs) - frame)[..., keep] / std[keep]).square().mean(dim=(1, 2))

@@ -16,7 +16,7 @@ import torch
 from evaluate.prediction_error.model_base import ModelPredictor
 from evaluate.prediction_error.references import Rollout, sequence_rows
 from tawm_data.common.errors import UserError
-from tawm_data.common.observation import FRAME_DIM
+from tawm_data.common.observation import FRAME
 from tawm_data.resampling.resample import Dataset
 from tawm_models.loaded import LoadedModel, Period
 
@@ -66,6 +66,6 @@ class DecodingPredictor(ModelPredictor):
             act_ctx = torch.from_numpy(ds.action[ctx_rows[:-1, sl]])
             states = self.model.rollout(obs, torch.from_numpy(ds.action[rows[:-1, sl]]), period, self.mode,
                                         act_ctx).states
-            preds.append(states[1:, ..., :FRAME_DIM].double().cpu().numpy())
+            preds.append(states[1:, ..., FRAME].double().cpu().numpy())
         pred = np.concatenate(preds, axis=1)
         return Rollout(np.concatenate([ds.frame[start].astype(np.float64)[None], pred], axis=0))

@@ -11,7 +11,7 @@ from typing import Protocol
 import numpy as np
 
 from evaluate.common.metrics import nearer_sign
-from tawm_data.common.observation import FRAME_DIM
+from tawm_data.common.observation import FRAME, FRAME_DIM, GOAL, PREVIOUS_FRAME
 from tawm_data.resampling.resample import Dataset
 from tawm_models.loaded.periods import Period
 
@@ -64,8 +64,8 @@ class ConstantVelocity:
 
     def rollout(self, ds: Dataset, start: np.ndarray, period: Period, horizon: int) -> Rollout:
         obs = ds.obs_at(start, np.full_like(start, period.k)).astype(np.float64)
-        now = obs[:, :FRAME_DIM]
-        prev = nearer_sign(now, obs[:, FRAME_DIM : 2 * FRAME_DIM], np.ones(FRAME_DIM))
+        now = obs[:, FRAME]
+        prev = nearer_sign(now, obs[:, PREVIOUS_FRAME], np.ones(FRAME_DIM))
         steps = np.arange(horizon + 1)[:, None, None]
         return Rollout(now[None] + steps * (now - prev)[None])
 
@@ -99,7 +99,7 @@ class Linear:
             raise KeyError(f"linear predictor has no fit at k = {k}")
         rows = sequence_rows(start, k, horizon)
         obs = ds.obs_at(start, np.full_like(start, k)).astype(np.float64)
-        now, prev, goal = obs[:, :FRAME_DIM], obs[:, FRAME_DIM : 2 * FRAME_DIM], obs[:, 2 * FRAME_DIM :]
+        now, prev, goal = obs[:, FRAME], obs[:, PREVIOUS_FRAME], obs[:, GOAL]
         out = [now]
         for m in range(horizon):
             x = self._features(np.concatenate([now, prev, goal], axis=1), ds.action[rows[m]])

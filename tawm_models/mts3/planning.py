@@ -10,7 +10,7 @@ from pathlib import Path
 
 import torch
 
-from tawm_data.common.observation import FRAME_DIM
+from tawm_data.common.observation import FRAME, GOAL
 from tawm_models.mts3 import gaussian as g
 from tawm_models.mts3.gaussian import Belief
 from tawm_models.mts3.learner import Mts3Learner
@@ -149,8 +149,8 @@ class Mts3Planning(LatentHeads):
             task, phase = g.select(cross, nxt, task), torch.where(cross, torch.zeros_like(phase), phase)
             self.fine_steps += 1
         mean, _ = model.denormalise(*model.decoder(worker))
-        frame = mean[:, :FRAME_DIM]
-        obs = torch.cat([frame, obs[:, :FRAME_DIM], obs[:, 2 * FRAME_DIM :]], dim=-1)
+        frame = mean[:, FRAME]
+        obs = torch.cat([frame, obs[:, FRAME], obs[:, GOAL]], dim=-1)
         return self._pack(obs, worker, task, phase).reshape(*lead, -1)
 
 
