@@ -10,10 +10,18 @@ over seeds of each seed's episode mean, per task, model and paper Δt.
 from __future__ import annotations
 
 import io
+import itertools
 import subprocess
 from pathlib import Path
+from typing import TYPE_CHECKING
 
+import numpy as np
 import pandas as pd
+
+from evaluate.study import tables
+
+if TYPE_CHECKING:
+    from evaluate.study.profiles import Profile
 
 CSV = Path(__file__).with_name("authors_logs.csv")
 SOURCE = "edm-wang/TAWM, tawm/logs/mw-<task>/eval_multidt_*_<seed>.csv"
@@ -59,3 +67,41 @@ def reference(tasks: tuple[str, ...], dts: tuple[float, ...]) -> tuple[dict[str,
     means = table.groupby(["model", "paper_dt_ms"]).success.mean()
     rows = {LABELS[m]: {float(dt): float(means[m, dt]) for dt in dts if (m, dt) in means} for m in FILES}
     return rows, sorted(set(table.task))
+
+
+def best_mode(success: pd.DataFrame, protocol: str) -> pd.DataFrame:
+    """Success under ``protocol``, each fixed-Δt model at its better mode."""
+    sel = success[success.protocol == protocol] if len(success) else success
+    return tables.best_mode(sel, lower_is_better=False)
+
+
+def paper_table(final: pd.DataFrame, profile: Profile, any_step: pd.DataFrame | None = None) -> pd.DataFrame:
+    """Our success under the authors' stepping at the last step (their metric; ``final``) and at any
+    step (``any_step``) beside their logs' means over our tasks and over their nine
+    (:func:`reference`), per model and paper Δt."""
+    from evaluate.closed_loop.report import PAPER_REFERENCE
+    from evaluate.study.profiles import PAPER_TASKS
+
+    dts = tuple(float(d) for d in next(iter(PAPER_REFERENCE.values())))
+    mine, _ = reference(profile.tasks, dts)
+    nine, _ = reference(PAPER_TASKS, dts)
+    present = {v.name for v in profile.variants}
+    names = {"baseline": (profile.reference_baseline,), "RK4": (profile.rk4,),
+             "Euler": (profile.primary, *([profile.authors] if profile.authors in present else []))}
+    ours, anyw = best_mode(final, "tawm-paper"), best_mode(any_step if any_step is not None else final.iloc[:0], "tawm-paper")
+
+    def cell(table: pd.DataFrame, variant: str, dt: float):
+        found = table[(table.variant == variant) & np.isclose(table.dt_ms.astype(float), dt)] if len(table) else table
+        return found.iloc[0] if len(found) else None
+
+    rows = []
+    for label in nine:
+        variants = next(v for k, v in names.items() if k in label)
+        for variant, dt in itertools.product([v for v in variants if v in present or v == profile.primary], dts):
+            r, a = cell(ours, variant, dt), cell(anyw, variant, dt)
+            rows.append({"model": variant, "paper_dt_ms": dt, "control_period_ms": 10 * dt,
+                         "authors_our_tasks": mine[label].get(dt, np.nan), "authors_nine_tasks": nine[label].get(dt, np.nan),
+                         "ours": np.nan if r is None else r.value, "ci_low": np.nan if r is None else r.ci_low,
+                         "ci_high": np.nan if r is None else r.ci_high, "n": 0 if r is None else int(r.n),
+                         "ours_any_step": np.nan if a is None else a.value})
+    return pd.DataFrame(rows)

@@ -4,14 +4,12 @@ and the authors' logged success beside ours where the protocols match."""
 
 from __future__ import annotations
 
-import itertools
 import os
 import shutil
 import time
 from collections import Counter
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 from evaluate.common.outputs import write_provenance, write_table
@@ -28,40 +26,7 @@ QUESTIONS = {
 
 
 def _ours(success: pd.DataFrame, protocol: str) -> pd.DataFrame:
-    sel = success[success.protocol == protocol] if len(success) else success
-    return tables.best_mode(sel, lower_is_better=False)
-
-
-def paper_table(final: pd.DataFrame, profile: Profile, any_step: pd.DataFrame | None = None) -> pd.DataFrame:
-    """Our success under the authors' stepping at the last step (their metric; ``final``) and at any
-    step (``any_step``) beside their logs' means over our tasks and over their nine
-    (:mod:`evaluate.study.authors`), per model and paper Δt."""
-    from evaluate.closed_loop.report import PAPER_REFERENCE
-    from evaluate.study.profiles import PAPER_TASKS
-
-    dts = tuple(float(d) for d in next(iter(PAPER_REFERENCE.values())))
-    mine, _ = authors.reference(profile.tasks, dts)
-    nine, _ = authors.reference(PAPER_TASKS, dts)
-    present = {v.name for v in profile.variants}
-    names = {"baseline": (profile.reference_baseline,), "RK4": (profile.rk4,),
-             "Euler": (profile.primary, *([profile.authors] if profile.authors in present else []))}
-    ours, anyw = _ours(final, "tawm-paper"), _ours(any_step if any_step is not None else final.iloc[:0], "tawm-paper")
-
-    def cell(table: pd.DataFrame, variant: str, dt: float):
-        found = table[(table.variant == variant) & np.isclose(table.dt_ms.astype(float), dt)] if len(table) else table
-        return found.iloc[0] if len(found) else None
-
-    rows = []
-    for label in nine:
-        variants = next(v for k, v in names.items() if k in label)
-        for variant, dt in itertools.product([v for v in variants if v in present or v == profile.primary], dts):
-            r, a = cell(ours, variant, dt), cell(anyw, variant, dt)
-            rows.append({"model": variant, "paper_dt_ms": dt, "control_period_ms": 10 * dt,
-                         "authors_our_tasks": mine[label].get(dt, np.nan), "authors_nine_tasks": nine[label].get(dt, np.nan),
-                         "ours": np.nan if r is None else r.value, "ci_low": np.nan if r is None else r.ci_low,
-                         "ci_high": np.nan if r is None else r.ci_high, "n": 0 if r is None else int(r.n),
-                         "ours_any_step": np.nan if a is None else a.value})
-    return pd.DataFrame(rows)
+    return authors.best_mode(success, protocol)
 
 
 SUCCESS_CI = ("95 % intervals: training seeds resampled, then each drawn seed's episodes, every task kept; "
@@ -329,7 +294,7 @@ def build_tables(cells: list[Cell], status: dict[str, dict], profile: Profile) -
             "one_step_error_paired": tables.paired_error(err, profile.primary, others),
             "success_paired": tables.paired_success(episodes, profile.primary, others),
             "learning_curves": tables.learning_curves(pe, episodes, profile.reference_dt_ms),
-            "paper": paper_table(tables.success(episodes, "success_final"), profile, success),
+            "paper": authors.paper_table(tables.success(episodes, "success_final"), profile, success),
             "protocol_check": sections.protocol_check(episodes, profile),
             "spectral": spectrum.spectral_rows(cells, status),
             "store_size": tables.store_size(episodes, sections.size_points(profile)),

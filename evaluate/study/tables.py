@@ -158,7 +158,7 @@ HEADLINE = "success_any"
 """The study's success: at any step of the episode (the closed loop's headline). The authors'
 metric, success at the last step, is near 0 for the scripted expert on lever-pull in Meta-World v3
 (success holds during the episode, not at its end), so it is used only beside their logs
-(report.paper_table)."""
+(authors.paper_table)."""
 
 
 def success(episodes: pd.DataFrame, metric: str = HEADLINE, final: bool = True,

@@ -9,8 +9,9 @@ import numpy as np
 import pandas as pd
 
 from evaluate.study import answers
+from evaluate.study.authors import paper_table
 from evaluate.study.profiles import DEFAULT, SMOKE
-from evaluate.study.report import paper_table, render
+from evaluate.study.report import render
 
 DTS = (5.0, 25.0, 50.0)
 

@@ -7,8 +7,9 @@ from __future__ import annotations
 import pandas as pd
 
 from evaluate.study import sections, setup
+from evaluate.study.authors import paper_table
 from evaluate.study.profiles import DEFAULT, PAPER_REGIME
-from evaluate.study.report import paper_table, render
+from evaluate.study.report import render
 
 PERIODS = (10.0, 25.0, 50.0, 100.0, 200.0, 300.0, 500.0)
 
