@@ -65,10 +65,10 @@ def success_vs_dt(success: pd.DataFrame, paper: pd.DataFrame, path: Path) -> Pat
     return save(fig, path)
 
 
-def learning_curves(curves: pd.DataFrame, path: Path) -> Path:
+def learning_curves(curves: pd.DataFrame, path: Path, error_ms: float, success_ms: float) -> Path:
     fig, axes = plt.subplots(1, 2, figsize=(12, 4))
-    for ax, (metric, label) in zip(axes, (("one_step_error", "held-out one-step error"),
-                                          ("success_any", "success at any step")), strict=True):
+    for ax, (metric, label) in zip(axes, (("one_step_error", f"held-out one-step error at {error_ms:g} ms"),
+                                          ("success_any", f"success at any step at {success_ms:g} ms")), strict=True):
         sel = curves[curves.metric == metric] if len(curves) else curves
         for variant, g in sel.groupby("variant"):
             g = g.sort_values("update")

@@ -78,7 +78,8 @@ def render(profile: Profile, t: dict[str, pd.DataFrame], missing: dict[str, list
     # each measure: its verdict, the missing-cells key, a note on its unit of data
     q3 = {f"one-step error at {ref:g} ms over updates": (answers.q3(curves, p, b, "one_step_error", False),
                                                          "curves", per_update),
-          f"success at {ref:g} ms over updates": (answers.q3(curves, p, b, tables.HEADLINE, True), "curves", per_update)}
+          f"success at {setup.curve_period_ms(profile):g} ms over updates":
+              (answers.q3(curves, p, b, tables.HEADLINE, True), "curves", per_update)}
     size_baseline = next((m for m in sections.size_models(profile).values() if m != p), None)
     if size_baseline is not None:
         q3["success over store size"] = (answers.q3(sizes, p, size_baseline, None, True, "train_episodes", "model"),
@@ -108,7 +109,7 @@ def render(profile: Profile, t: dict[str, pd.DataFrame], missing: dict[str, list
     lines += [f"## 3. {QUESTIONS['q3']}", ""]
     lines += ["- " + _missing(answers.q3_detail(v, w, p, note), missing[key], w) for w, (v, key, note) in q3.items()]
     lines += sections.store_size_lines(sizes)
-    lines += ["", sections.checkpoint_note(t, p, ref), "", "![learning curves](figures/learning_curves.png)", "",
+    lines += ["", sections.checkpoint_note(t, p, setup.curve_period_ms(profile)), "", "![learning curves](figures/learning_curves.png)", "",
               "Every checkpoint's values: [learning_curves.csv](appendix/learning_curves.csv).", ""]
     lines += _paper_section(profile, t["paper"], missing["paper"])
     lines += _protocol_section(profile, t.get("protocol_check"))
@@ -293,7 +294,8 @@ def build_tables(cells: list[Cell], status: dict[str, dict], profile: Profile) -
             "error_ahead_paired": tables.paired_error(ahead, profile.primary, others, by_ahead),
             "one_step_error_paired": tables.paired_error(err, profile.primary, others),
             "success_paired": tables.paired_success(episodes, profile.primary, others),
-            "learning_curves": tables.learning_curves(pe, episodes, profile.reference_dt_ms),
+            "learning_curves": tables.learning_curves(pe, episodes, profile.reference_dt_ms,
+                                                      setup.curve_period_ms(profile)),
             "paper": authors.paper_table(tables.success(episodes, "success_final"), profile, success),
             "protocol_check": sections.protocol_check(episodes, profile),
             "spectral": spectrum.spectral_rows(cells, status),
@@ -314,7 +316,8 @@ def write_report(out: Path, profile: Profile, cells: list[Cell], status: dict[st
     figures.error_vs_dt(tables.best_mode(t["one_step_error"], True), out / "figures" / "error_vs_dt.png")
     figures.success_vs_dt(tables.best_mode(t["success"], False, ("protocol",)), t["paper"],
                           out / "figures" / "success_vs_dt.png")
-    figures.learning_curves(t["learning_curves"], out / "figures" / "learning_curves.png")
+    figures.learning_curves(t["learning_curves"], out / "figures" / "learning_curves.png",
+                            profile.reference_dt_ms, setup.curve_period_ms(profile))
     figures.overview(tables.best_mode(t["success"], False, ("protocol",)), t["paper"], profile,
                      out / "figures" / "overview.png")
     (out / "appendix").mkdir(exist_ok=True)

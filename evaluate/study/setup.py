@@ -34,6 +34,15 @@ def grid(args: tuple[str, ...]) -> list[str]:
     return values(args, "--dt-grid")
 
 
+def curve_period_ms(profile: Profile) -> float:
+    """The control period (ms) the learning curves' closed loop runs at: its first ``--dt-grid``
+    value, else the profile's reference period."""
+    from tawm_data.common.units import parse_time
+
+    periods = grid(profile.curve_closed_loop_args)
+    return 1000 * parse_time(periods[0]) if periods else profile.reference_dt_ms
+
+
 def _flags(args: tuple[str, ...], flags: list[str]) -> str:
     return ", ".join(f"`{' '.join([f, *values(args, f)])}`" for f in flags)
 

@@ -233,9 +233,10 @@ def best_mode(df: pd.DataFrame, lower_is_better: bool, by: tuple[str, ...] = ())
     return ordered.drop_duplicates(["variant", "dt_ms", *by]).sort_values(["variant", *by, "dt_ms"]).reset_index(drop=True)
 
 
-def learning_curves(pe: pd.DataFrame, episodes: pd.DataFrame, dt_ms: float) -> pd.DataFrame:
-    """Held-out one-step error and success (at any step) at ``dt_ms`` against updates, per variant
-    (curve variants), each checkpoint over the tasks and seeds every curve variant has there."""
+def learning_curves(pe: pd.DataFrame, episodes: pd.DataFrame, dt_ms: float, success_dt_ms: float) -> pd.DataFrame:
+    """Held-out one-step error at ``dt_ms`` and success (at any step) at ``success_dt_ms`` against
+    updates, per variant (curve variants), each checkpoint over the tasks and seeds every curve
+    variant has there."""
     err = one_step_error(pe, final=False)
     curve = err.groupby("variant")["update"].nunique()  # only variants scored at several checkpoints
     err = err[np.isclose(err.dt_ms, dt_ms) & err["update"].notna() & err.variant.isin(curve[curve > 1].index)]
@@ -247,7 +248,7 @@ def learning_curves(pe: pd.DataFrame, episodes: pd.DataFrame, dt_ms: float) -> p
     curve = ours.groupby("variant")["update"].nunique()
     ours = _common_strata(ours[ours.variant.isin(curve[curve > 1].index)], ["update", "dt_ms", "task", "seed", "eval_seed"])
     suc = success(ours.assign(final=True), by=("protocol", "update"))
-    suc = suc[np.isclose(suc.dt_ms.astype(float), dt_ms)]
+    suc = suc[np.isclose(suc.dt_ms.astype(float), success_dt_ms)]
     suc = best_mode(suc, False, ("update",)).assign(metric=HEADLINE)
     return pd.concat([err, suc.drop(columns=["protocol", "n"])], ignore_index=True)
 

@@ -269,7 +269,7 @@ def test_learning_curves_compare_each_checkpoint_over_the_tasks_every_curve_vari
                        for v, task, u, x in [("tawm-euler", "easy", 500, 1.0), ("tawm-euler", "hard", 500, 9.0),
                                              ("tawm-euler", "easy", 1000, 1.0), ("tawm-euler", "hard", 1000, 9.0),
                                              ("fixed-25ms", "easy", 500, 2.0), ("fixed-25ms", "easy", 1000, 2.0)]])
-    curves = tables.learning_curves(pe, pd.DataFrame(), 25.0)
+    curves = tables.learning_curves(pe, pd.DataFrame(), 25.0, 25.0)
     assert curves.groupby("variant").value.max().to_dict() == {"fixed-25ms": 2.0, "tawm-euler": 1.0}
 
 

@@ -167,3 +167,20 @@ def test_question_three_reads_the_curve_over_store_size_against_the_own_store_ba
     assert "tawm-euler reaches its plateau (0.8 [0.75, 0.85]) at 38 training episodes" in line
     assert "fixed-25ms-own-store reaches its plateau (0.6 [0.55, 0.65]) at 150 training episodes" in line
     assert "by success over store size, 38 training episodes against fixed-25ms-own-store's 150" in md
+
+
+def test_the_success_curve_is_read_at_the_period_its_closed_loop_runs():
+    from evaluate.study import tables
+
+    assert setup.curve_period_ms(PAPER_REGIME) == 100.0 and setup.curve_period_ms(DEFAULT) == 25.0
+    rows = [{"variant": v, "role": "x", "mode": "", "dt_ms": 100.0, "paper_dt_ms": None, "protocol": "ours",
+             "final": False, "task": "lever-pull-v3", "seed": 0, "eval_seed": 2, "update": u,
+             tables.HEADLINE: float(e < 4 * rate)}
+            for v, u, rate in (("tawm-euler", 500, 0.25), ("tawm-euler", 1000, 1.0),
+                               ("fixed-25ms", 500, 0.5), ("fixed-25ms", 1000, 0.5)) for e in range(4)]
+    curves = tables.learning_curves(pd.DataFrame(), pd.DataFrame(rows), 25.0, 100.0)
+    assert curves.set_index(["variant", "update"]).value.to_dict() == {
+        ("fixed-25ms", 500): 0.5, ("fixed-25ms", 1000): 0.5, ("tawm-euler", 500): 0.25, ("tawm-euler", 1000): 1.0}
+    assert tables.learning_curves(pd.DataFrame(), pd.DataFrame(rows), 25.0, 25.0).empty
+    md = render(PAPER_REGIME, {**_tables(), "learning_curves": curves}, MISSING)
+    assert "by success at 100 ms over updates: tawm-euler reaches its plateau" in md
