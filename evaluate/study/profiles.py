@@ -329,8 +329,9 @@ PAPER_REGIME = Profile(
         Variant("tawm-euler-authors-dynamics", (*_EULER_REGIME, "--arch.tau", "log10", "--arch.latent-norm", "authors",
                                                 "--arch.dt-input", "raw", "--arch.dt-unit", "paper"),
                 "time-aware", seeds=(0,)),
+        # two seeds: it adds no training, only closed loops on the primary's runs
         Variant("tawm-euler-tdmpc2-planner", (), "time-aware", model_from="tawm-euler", ours_args=_TDMPC2_OURS,
-                seeds=(0,)),
+                seeds=(0, 1)),
         # The same two changes from the configuration with behaviour cloning, whose prior is not 0 offline.
         Variant("tawm-authors-code-bc-tdmpc2-planner", (), "time-aware", model_from="tawm-authors-code-bc",
                 ours_args=_TDMPC2_OURS, seeds=(0,)),

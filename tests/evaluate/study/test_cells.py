@@ -48,7 +48,7 @@ def test_a_variant_that_plans_with_another_ones_model_only_adds_closed_loops_wit
     profile = PROFILES["paper-regime"]
     cells = plan(profile, Path("out"), Path("data"))
     reuse = [c for c in cells if c.facts.get("variant") == "tawm-euler-tdmpc2-planner"]
-    assert reuse and {c.stage for c in reuse} == {"closed_loop"} and {c.facts["seed"] for c in reuse} == {0}
+    assert reuse and {c.stage for c in reuse} == {"closed_loop"} and {c.facts["seed"] for c in reuse} == {0, 1}
     first = next(c for c in reuse if c.facts["task"] == "lever-pull-v3")
     assert "out/runs/tawm-euler-lever-pull-v3-seed0/checkpoints/best_closed_loop.pt" in first.argv[1]
     assert first.deps == ("train/tawm-euler/lever-pull-v3/seed0", "select/tawm-euler/lever-pull-v3/seed0")
