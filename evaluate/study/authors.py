@@ -69,12 +69,6 @@ def reference(tasks: tuple[str, ...], dts: tuple[float, ...]) -> tuple[dict[str,
     return rows, sorted(set(table.task))
 
 
-def best_mode(success: pd.DataFrame, protocol: str) -> pd.DataFrame:
-    """Success under ``protocol``, each fixed-Δt model at its better mode."""
-    sel = success[success.protocol == protocol] if len(success) else success
-    return tables.best_mode(sel, lower_is_better=False)
-
-
 def paper_table(final: pd.DataFrame, profile: Profile, any_step: pd.DataFrame | None = None) -> pd.DataFrame:
     """Our success under the authors' stepping at the last step (their metric; ``final``) and at any
     step (``any_step``) beside their logs' means over our tasks and over their nine
@@ -88,7 +82,8 @@ def paper_table(final: pd.DataFrame, profile: Profile, any_step: pd.DataFrame | 
     present = {v.name for v in profile.variants}
     names = {"baseline": (profile.reference_baseline,), "RK4": (profile.rk4,),
              "Euler": (profile.primary, *([profile.authors] if profile.authors in present else []))}
-    ours, anyw = best_mode(final, "tawm-paper"), best_mode(any_step if any_step is not None else final.iloc[:0], "tawm-paper")
+    ours = tables.success_under(final, "tawm-paper")
+    anyw = tables.success_under(any_step if any_step is not None else final.iloc[:0], "tawm-paper")
 
     def cell(table: pd.DataFrame, variant: str, dt: float):
         found = table[(table.variant == variant) & np.isclose(table.dt_ms.astype(float), dt)] if len(table) else table

@@ -25,10 +25,6 @@ QUESTIONS = {
 }
 
 
-def _ours(success: pd.DataFrame, protocol: str) -> pd.DataFrame:
-    return authors.best_mode(success, protocol)
-
-
 SUCCESS_CI = ("95 % intervals: training seeds resampled, then each drawn seed's episodes, every task kept; "
               "expert and random have one seed, so only their episodes")
 ERROR_CI = ("95 % intervals: training seeds resampled, then each drawn seed's error redrawn from its own interval "
@@ -56,7 +52,8 @@ def _metrics(profile: Profile, t: dict[str, pd.DataFrame]) -> dict[str, tuple[di
     """Each measure: its table per baseline (over the tasks and seeds both have), its pooled table,
     whether higher is better, and the missing-cells key."""
     baselines = [v.name for v in profile.variants if v.role == "baseline"]
-    out = {"success": ({o: _ours(_against(t, "success", o), "ours") for o in baselines}, _ours(t["success"], "ours"),
+    out = {"success": ({o: tables.success_under(_against(t, "success", o), "ours") for o in baselines},
+                       tables.success_under(t["success"], "ours"),
                        True, "control"),
            "one-step error": ({o: tables.best_mode(_against(t, "one_step_error", o), True) for o in baselines},
                               tables.best_mode(t["one_step_error"], True), False, "prediction")}
@@ -70,6 +67,7 @@ def _metrics(profile: Profile, t: dict[str, pd.DataFrame]) -> dict[str, tuple[di
 def render(profile: Profile, t: dict[str, pd.DataFrame], missing: dict[str, list[str]], header: str = "") -> str:
     """The report's markdown from the aggregated tables (pure: the tests feed it synthetic tables)."""
     p, b, ref = profile.primary, profile.reference_baseline, profile.reference_dt_ms
+    curve_ms = setup.curve_period_ms(profile)
     m = _metrics(profile, t)
     q1 = {w: answers.q1(vs.get(b, pooled), p, b, ref, hib) for w, (vs, pooled, hib, _) in m.items()}
     curves, sizes = t["learning_curves"], t.get("store_size", pd.DataFrame())
@@ -78,8 +76,7 @@ def render(profile: Profile, t: dict[str, pd.DataFrame], missing: dict[str, list
     # each measure: its verdict, the missing-cells key, a note on its unit of data
     q3 = {f"one-step error at {ref:g} ms over updates": (answers.q3(curves, p, b, "one_step_error", False),
                                                          "curves", per_update),
-          f"success at {setup.curve_period_ms(profile):g} ms over updates":
-              (answers.q3(curves, p, b, tables.HEADLINE, True), "curves", per_update)}
+          f"success at {curve_ms:g} ms over updates": (answers.q3(curves, p, b, tables.HEADLINE, True), "curves", per_update)}
     size_baseline = next((m for m in sections.size_models(profile).values() if m != p), None)
     if size_baseline is not None:
         q3["success over store size"] = (answers.q3(sizes, p, size_baseline, None, True, "train_episodes", "model"),
@@ -109,7 +106,7 @@ def render(profile: Profile, t: dict[str, pd.DataFrame], missing: dict[str, list
     lines += [f"## 3. {QUESTIONS['q3']}", ""]
     lines += ["- " + _missing(answers.q3_detail(v, w, p, note), missing[key], w) for w, (v, key, note) in q3.items()]
     lines += sections.store_size_lines(sizes)
-    lines += ["", sections.checkpoint_note(t, p, setup.curve_period_ms(profile)), "", "![learning curves](figures/learning_curves.png)", "",
+    lines += ["", sections.checkpoint_note(t, p, curve_ms), "", "![learning curves](figures/learning_curves.png)", "",
               "Every checkpoint's values: [learning_curves.csv](appendix/learning_curves.csv).", ""]
     lines += _paper_section(profile, t["paper"], missing["paper"])
     lines += _protocol_section(profile, t.get("protocol_check"))
@@ -214,7 +211,7 @@ def _versus(t: dict[str, pd.DataFrame], other: str) -> tuple[pd.DataFrame, pd.Da
     better mode, of the primary and ``other`` over the strata both have: what a comparison
     sentence is computed from."""
     ahead = tables.best_mode(_against(t, "error_ahead", other), lower_is_better=True) if "error_ahead" in t else None
-    return (_ours(_against(t, "success", other), "ours"),
+    return (tables.success_under(_against(t, "success", other), "ours"),
             tables.best_mode(_against(t, "one_step_error", other), lower_is_better=True), ahead)
 
 

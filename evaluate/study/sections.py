@@ -135,7 +135,7 @@ def ablation_table(profile: Profile, success: pd.DataFrame, error: pd.DataFrame,
     ref = next((v for v in profile.variants if v.name == profile.authors), None)
     if not variants or ref is None:
         return pd.DataFrame()
-    ours = tables.best_mode(success[success.protocol == "ours"], False) if len(success) else success
+    ours = tables.success_under(success, "ours")
     err = tables.best_mode(error, True) if len(error) else error
     errors = {"one-step error": err}
     if shifted is not None and len(shifted):

@@ -233,6 +233,12 @@ def best_mode(df: pd.DataFrame, lower_is_better: bool, by: tuple[str, ...] = ())
     return ordered.drop_duplicates(["variant", "dt_ms", *by]).sort_values(["variant", *by, "dt_ms"]).reset_index(drop=True)
 
 
+def success_under(success: pd.DataFrame, protocol: str) -> pd.DataFrame:
+    """The rows of :func:`success` under ``protocol``, each fixed-Δt model at its better mode."""
+    sel = success[success.protocol == protocol] if len(success) else success
+    return best_mode(sel, lower_is_better=False)
+
+
 def learning_curves(pe: pd.DataFrame, episodes: pd.DataFrame, dt_ms: float, success_dt_ms: float) -> pd.DataFrame:
     """Held-out one-step error at ``dt_ms`` and success (at any step) at ``success_dt_ms`` against
     updates, per variant (curve variants), each checkpoint over the tasks and seeds every curve
