@@ -119,8 +119,9 @@ class Profile:
     store; empty: no spectral cells."""
     ablations_in: str = ""
     """The profile whose variants take the authors' configuration apart one change at a time (named in the report)."""
-    factors: tuple[tuple[str, str, str], ...] = ()
-    """(factor, variant with it, variant without it): pairs differing in that factor alone (evaluate.study.verdict)."""
+    factors: tuple[tuple[str, str, str, str], ...] = ()
+    """(cause, factor, variant with it, variant without it): pairs differing in that factor alone; cause is one of
+    data, recipe, planner, dynamics (evaluate.study.verdict)."""
     cost: str = field(default="", compare=False)
     """Measured or estimated cost on the development machine (README)."""
 
@@ -353,15 +354,18 @@ PAPER_REGIME = Profile(
     authors="tawm-authors-code",
     time_consistency=(),
     spectral_args=("--dt-grid", "2.5ms", *PERIODS, "--no-figures"),
-    factors=(("planner: TD-MPC2's 6 × 512 against ours", "tawm-authors-code", "tawm-authors-code-our-planner"),
-             ("planner, our recipe", "tawm-euler-tdmpc2-planner", "tawm-euler"),
-             ("behaviour cloning", "tawm-authors-code-bc", "tawm-authors-code-our-planner"),
-             ("data: the long-hold store against one period per episode", "tawm-authors-code-long-holds",
+    factors=(("planner", "planner: TD-MPC2's 6 × 512 against ours", "tawm-authors-code",
               "tawm-authors-code-our-planner"),
-             ("planner, with behaviour cloning", "tawm-authors-code-bc-tdmpc2-planner", "tawm-authors-code-bc"),
-             ("data, with behaviour cloning", "tawm-authors-code-bc-long-holds", "tawm-authors-code-bc"),
-             ("dynamics: the authors' flags in our recipe", "tawm-euler-authors-dynamics", "tawm-euler"),
-             ("recipe and dynamics: ours against the authors'", "tawm-euler", "tawm-authors-code-our-planner")),
+             ("planner", "planner, our recipe", "tawm-euler-tdmpc2-planner", "tawm-euler"),
+             ("recipe", "behaviour cloning", "tawm-authors-code-bc", "tawm-authors-code-our-planner"),
+             ("data", "data: the long-hold store against one period per episode", "tawm-authors-code-long-holds",
+              "tawm-authors-code-our-planner"),
+             ("planner", "planner, with behaviour cloning", "tawm-authors-code-bc-tdmpc2-planner",
+              "tawm-authors-code-bc"),
+             ("data", "data, with behaviour cloning", "tawm-authors-code-bc-long-holds", "tawm-authors-code-bc"),
+             ("dynamics", "dynamics: the authors' flags in our recipe", "tawm-euler-authors-dynamics", "tawm-euler"),
+             ("recipe and dynamics", "recipe and dynamics: ours against the authors'", "tawm-euler",
+              "tawm-authors-code-our-planner")),
 )
 
 PROFILES = {p.name: p for p in (SMOKE, DEFAULT, PAPER, PAPER_REGIME)}

@@ -12,26 +12,27 @@ from evaluate.study.profiles import Profile
 
 def factor_rows(profile: Profile, episodes: pd.DataFrame) -> pd.DataFrame:
     """Per factor and control period: both variants' success with intervals, and the verdict."""
-    cols = ["factor", "with", "without", "dt_ms", "with_value", "without_value", "verdict", "n_seeds"]
+    cols = ["cause", "factor", "with", "without", "dt_ms", "with_value", "without_value", "verdict", "n_seeds"]
     if episodes.empty or not profile.factors:
         return pd.DataFrame(columns=cols)
     ep = episodes[(episodes.protocol == "ours") & episodes.final.astype(bool)]
     rows = []
-    for factor, a, b in profile.factors:
+    for cause, factor, a, b in profile.factors:
         both = tables.shared_strata(ep, a, b, ["task", "seed", "eval_seed"])
         if both.empty:
             continue
         ours = tables.best_mode(tables.success(both), lower_is_better=False)
         sa, sb = answers.series(ours, a), answers.series(ours, b)
         for d in sorted(set(sa) & set(sb)):
-            rows.append({"factor": factor, "with": a, "without": b, "dt_ms": d, "with_value": answers.fmt(sa[d]),
+            rows.append({"cause": cause, "factor": factor, "with": a, "without": b, "dt_ms": d, "with_value": answers.fmt(sa[d]),
                          "without_value": answers.fmt(sb[d]), "verdict": answers.compare(sa[d], sb[d], True),
                          "n_seeds": int(sa[d]["n_seeds"])})
     return pd.DataFrame(rows, columns=cols)
 
 
 def paragraph(rows: pd.DataFrame) -> str | None:
-    """One sentence per factor (where it helps, hurts, or changes nothing), then which matter."""
+    """One sentence per factor (where it helps, hurts, or changes nothing), then, per cause, how many of its
+    pairs move success."""
     if rows.empty:
         return None
     said, moved = [], []
@@ -45,4 +46,13 @@ def paragraph(rows: pd.DataFrame) -> str | None:
             moved.append(factor)
     close = (f"What changes success: {'; '.join(moved)}." if moved
              else "No single change moves success outside its interval at any period run so far.")
-    return ". ".join(said) + ". " + close
+    return ". ".join(said) + ". " + close + " " + by_cause(rows)
+
+
+def by_cause(rows: pd.DataFrame) -> str:
+    """Per cause (data, recipe, planner, dynamics): of the pairs run that differ in it, how many move success."""
+    counts = []
+    for cause, g in rows.groupby("cause", sort=False):
+        pairs = g.groupby("factor", sort=False).verdict.agg(lambda v: v.isin(["better", "worse"]).any())
+        counts.append(f"{cause} {int(pairs.sum())} of {len(pairs)}")
+    return "By cause, pairs that move success of those run: " + ", ".join(counts) + "."

@@ -151,10 +151,12 @@ def test_the_verdict_names_the_factors_that_move_success_over_the_strata_both_ra
     text = verdict.paragraph(found)
     assert text.startswith("*behaviour cloning* (tawm-authors-code-bc against tawm-authors-code-our-planner, 1 seed(s)): "
                            "better at 25 ms; indistinguishable at 100 ms.")
-    assert text.endswith("What changes success: behaviour cloning.")
-    assert verdict.paragraph(found.assign(verdict="indistinguishable")).endswith("at any period run so far.")
+    assert text.endswith("What changes success: behaviour cloning. "
+                         "By cause, pairs that move success of those run: recipe 1 of 1.")
+    still = verdict.paragraph(found.assign(verdict="indistinguishable"))
+    assert "at any period run so far." in still and still.endswith("recipe 0 of 1.")
     untested = verdict.paragraph(found.assign(verdict="untested"))  # no interval: not a result
-    assert "untested at 25, 100 ms" in untested and untested.endswith("at any period run so far.")
+    assert "untested at 25, 100 ms" in untested and untested.endswith("recipe 0 of 1.")
 
 
 def test_question_three_reads_the_curve_over_store_size_against_the_own_store_baseline():
