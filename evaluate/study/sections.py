@@ -42,7 +42,7 @@ def paper_wide(paper: pd.DataFrame) -> str:
     out = out.astype(object).where(out.notna(), "—").reset_index()
     out["source"] = out.source.map(SOURCES)
     out = out.rename(columns={"source": "source \\ paper Δt (control period)"})
-    return out.to_markdown(index=False)
+    return out.to_markdown(index=False, disable_numparse=True)  # one alignment, whether a column has a "—"
 
 
 def _at(ep: pd.DataFrame, protocol: str, dt: float) -> pd.DataFrame:

@@ -38,3 +38,16 @@ def test_the_committed_table_is_what_their_files_give():
     committed = logs[logs.task.isin(DEFAULT.tasks)].set_index(["model", "task", "paper_dt_ms"]).sort_index()
     assert np.allclose(built.success, committed.success, atol=1e-4)
     assert (built.episodes == committed.episodes).all()
+
+
+def test_the_wide_table_aligns_every_column_alike_where_some_cells_are_missing():
+    import pandas as pd
+
+    from evaluate.study import sections
+
+    rows = [{"model": "m", "paper_dt_ms": d, "authors_our_tasks": 0.9, "authors_nine_tasks": 0.8,
+             "ours": x, "ours_any_step": x} for d, x in ((1.0, None), (2.5, 0.0))]
+    md = sections.paper_wide(pd.DataFrame(rows))
+    rule = md.splitlines()[1]
+    assert rule.count("---:") == 0 and "1 ms (10 ms)" in md and "2.5 ms (25 ms)" in md  # no numeric column
+    assert "| —" in md and "| 0.0 " in md
