@@ -31,28 +31,26 @@ def factor_rows(profile: Profile, episodes: pd.DataFrame) -> pd.DataFrame:
 
 
 def paragraph(rows: pd.DataFrame) -> str | None:
-    """One sentence per factor (where it helps, hurts, or changes nothing), then, per cause, how many of its
-    pairs move success."""
+    """One sentence per factor (where it helps, hurts, or changes nothing), then which matter, then, per
+    cause, how many of its pairs move success."""
     if rows.empty:
         return None
-    said, moved = [], []
+    pairs = rows.groupby("factor", sort=False).agg(cause=("cause", "first"), moves=("verdict", _moves))
+    said = []
     for factor, g in rows.groupby("factor", sort=False):
         parts = [f"{k} at {answers.ms(g.dt_ms[g.verdict == k].tolist())}"
                  for k in ("better", "worse", "indistinguishable", "untested") if (g.verdict == k).any()]
         head = g.iloc[0]
         said.append(f"*{factor}* ({head['with']} against {head['without']}, {int(g.n_seeds.max())} seed(s)): "
                     + "; ".join(parts))
-        if g.verdict.isin(["better", "worse"]).any():
-            moved.append(factor)
+    moved = pairs.index[pairs.moves].tolist()
     close = (f"What changes success: {'; '.join(moved)}." if moved
              else "No single change moves success outside its interval at any period run so far.")
-    return ". ".join(said) + ". " + close + " " + by_cause(rows)
+    counts = [f"{cause} {int(g.moves.sum())} of {len(g)}" for cause, g in pairs.groupby("cause", sort=False)]
+    return (". ".join(said) + ". " + close + " By cause, pairs that move success of those run: "
+            + ", ".join(counts) + ".")
 
 
-def by_cause(rows: pd.DataFrame) -> str:
-    """Per cause (data, recipe, planner, dynamics): of the pairs run that differ in it, how many move success."""
-    counts = []
-    for cause, g in rows.groupby("cause", sort=False):
-        pairs = g.groupby("factor", sort=False).verdict.agg(lambda v: v.isin(["better", "worse"]).any())
-        counts.append(f"{cause} {int(pairs.sum())} of {len(pairs)}")
-    return "By cause, pairs that move success of those run: " + ", ".join(counts) + "."
+def _moves(verdicts: pd.Series) -> bool:
+    """Whether a pair moves success outside the intervals at any period."""
+    return bool(verdicts.isin(["better", "worse"]).any())
