@@ -118,7 +118,9 @@ class Profile:
     """Arguments of python -m evaluate.spectral (besides --store, --out) run on each task's main
     store; empty: no spectral cells."""
     ablations_in: str = ""
-    """The profile whose variants take the authors' configuration apart one change at a time (named in the report)."""
+    """The profile whose variants take the authors' configuration apart one change at a time (its verdict is quoted)."""
+    published: str = "docs"
+    """Where this profile's committed answer lives (``--publish``), relative to the repository root."""
     factors: tuple[tuple[str, str, str, str], ...] = ()
     """(cause, factor, variant with it, variant without it): pairs differing in that factor alone; cause is one of
     data, recipe, planner, dynamics (evaluate.study.verdict)."""
@@ -308,6 +310,7 @@ _OWN_STORE = Variant("fixed-25ms-own-store", _FIXED_25, "baseline", 25.0, store=
 
 PAPER_REGIME = Profile(
     name="paper-regime",
+    published="docs/paper-regime",
     description="control periods 10-500 ms (the paper's Δt 1-50 ms): the three default tasks, 3 seeds, one period per episode",
     tasks=tuple(DEFAULT_TASKS),
     seeds=(0, 1, 2),

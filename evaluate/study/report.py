@@ -156,7 +156,19 @@ def _paper_section(profile: Profile, paper: pd.DataFrame, missing: list[str]) ->
                f"dynamics) in the `{profile.ablations_in}` profile: its report's section \"The authors' configuration, "
                "one change at a time\"." if profile.ablations_in else ""), "",
             "- " + _missing(line, missing), "", sections.paper_wide(paper), "",
-            "With intervals: [paper_comparison.csv](appendix/paper_comparison.csv).", ""]
+            "With intervals: [paper_comparison.csv](appendix/paper_comparison.csv).", "",
+            *_quoted_verdict(profile.ablations_in)]
+
+
+def _quoted_verdict(name: str) -> list[str]:
+    """The verdict of the profile that takes the authors' configuration apart, from its committed answer."""
+    found = verdict.published(name) if name else None
+    if found is None:
+        return []
+    text, where = found
+    return [f"**Why the authors' configuration scores what it does** (the verdict of the `{name}` profile's committed "
+            f"answer, {where}, read from its factors.csv; success at any step, our stepping, better or worse: "
+            "intervals apart): " + text, ""]
 
 
 def _protocol_section(profile: Profile, check: pd.DataFrame | None) -> list[str]:
@@ -180,7 +192,8 @@ def _ablation_section(profile: Profile, t: dict[str, pd.DataFrame]) -> list[str]
             "worse: intervals apart): " + (found or "not yet: no pair of variants differing in one factor has run."),
             "", "Success at any step under our stepping and the one-step prediction error; 95 % intervals as above (these "
             "variants train on fewer seeds; with one, only its episodes are resampled). — : not run yet.", "",
-            table.to_markdown(index=False), ""]
+            table.to_markdown(index=False), "",
+            "Every pair at every period, with both values: [factors.csv](appendix/factors.csv).", ""]
 
 
 def _time_consistency(profile: Profile, t: dict[str, pd.DataFrame], missing: list[str]) -> list[str]:

@@ -196,8 +196,9 @@ def checkpoint_note(t: dict[str, pd.DataFrame], primary: str, ref: float) -> str
 
 def appendix_tables(t: dict[str, pd.DataFrame]) -> dict[str, pd.DataFrame]:
     """The long tables the report links to (written as CSV beside it, published with it)."""
-    sel = t.get("selection", pd.DataFrame(columns=["chosen"]))
-    return {"success": t["success"], "one_step_error": t["one_step_error"], "error_ahead": t.get("error_ahead", pd.DataFrame()),
+    sel, factors = t.get("selection", pd.DataFrame(columns=["chosen"])), t.get("factors", pd.DataFrame())
+    return {**({"factors": factors} if len(factors) else {}),
+            "success": t["success"], "one_step_error": t["one_step_error"], "error_ahead": t.get("error_ahead", pd.DataFrame()),
             "learning_curves": t["learning_curves"], "paper_comparison": t["paper"],
             "checkpoints": sel[sel.chosen] if len(sel) else sel, "selection": sel,
             "cells": t["cells"].drop(columns=["argv"], errors="ignore")}  # arguments: tables/cells.csv, the record

@@ -4,6 +4,8 @@ our stepping over the strata both ran, period by period, by the report's interva
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pandas as pd
 
 from evaluate.study import answers, tables
@@ -49,6 +51,17 @@ def paragraph(rows: pd.DataFrame) -> str | None:
     counts = [f"{cause} {int(g.moves.sum())} of {len(g)}" for cause, g in pairs.groupby("cause", sort=False)]
     return (". ".join(said) + ". " + close + " By cause, pairs that move success of those run: "
             + ", ".join(counts) + ".")
+
+
+def published(name: str) -> tuple[str, str] | None:
+    """The verdict paragraph of profile ``name``'s committed answer (computed from its factors.csv),
+    and where that answer is; None where it has not been published."""
+    from evaluate.study.profiles import PROFILES
+
+    where = PROFILES[name].published
+    path = Path(__file__).resolve().parents[2] / where / "results" / "factors.csv"
+    found = paragraph(pd.read_csv(path)) if path.is_file() else None
+    return (found, f"{where}/results.md") if found else None
 
 
 def _moves(verdicts: pd.Series) -> bool:

@@ -134,9 +134,7 @@ def test_the_curve_over_store_size_pools_the_periods_every_size_ran_at():
     assert "pooled over control periods 25 100 200 ms" in md
 
 
-def test_the_verdict_names_the_factors_that_move_success_over_the_strata_both_ran():
-    from evaluate.study import verdict
-
+def _factor_episodes() -> pd.DataFrame:
     rows = []
     for variant, by_dt in (("tawm-authors-code-bc", {25.0: 0.9, 100.0: 0.5}),
                            ("tawm-authors-code-our-planner", {25.0: 0.1, 100.0: 0.5, 500.0: 0.2})):
@@ -145,7 +143,13 @@ def test_the_verdict_names_the_factors_that_move_success_over_the_strata_both_ra
                 rows.append({"variant": variant, "role": "time-aware", "mode": "", "dt_ms": dt, "paper_dt_ms": None,
                              "protocol": "ours", "final": True, "task": "lever-pull-v3", "seed": 0, "eval_seed": 2,
                              "update": None, "success_any": float(e < 40 * rate)})
-    found = verdict.factor_rows(PAPER_REGIME, pd.DataFrame(rows))
+    return pd.DataFrame(rows)
+
+
+def test_the_verdict_names_the_factors_that_move_success_over_the_strata_both_ran():
+    from evaluate.study import verdict
+
+    found = verdict.factor_rows(PAPER_REGIME, _factor_episodes())
     assert set(found.factor) == {"behaviour cloning"} and list(found.dt_ms) == [25.0, 100.0]  # 500 ms: one side only
     assert list(found.verdict) == ["better", "indistinguishable"]
     text = verdict.paragraph(found)
@@ -157,6 +161,25 @@ def test_the_verdict_names_the_factors_that_move_success_over_the_strata_both_ra
     assert "at any period run so far." in still and still.endswith("recipe 0 of 1.")
     untested = verdict.paragraph(found.assign(verdict="untested"))  # no interval: not a result
     assert "untested at 25, 100 ms" in untested and untested.endswith("recipe 0 of 1.")
+
+
+def test_the_default_report_quotes_the_verdict_of_the_published_paper_regime_answer(tmp_path, monkeypatch):
+    import dataclasses
+
+    from evaluate.study import profiles, verdict
+
+    monkeypatch.setitem(profiles.PROFILES, "paper-regime", dataclasses.replace(PAPER_REGIME, published=str(tmp_path)))
+    t = {**_tables(), "paper": paper_table(_rows(SUCCESS, protocol="tawm-paper", n=40), DEFAULT)}
+    assert "Why the authors' configuration scores" not in render(DEFAULT, t, MISSING)  # nothing published yet
+    factors = verdict.factor_rows(PAPER_REGIME, _factor_episodes())
+    assert "factors" not in sections.appendix_tables(t) and "factors" in sections.appendix_tables({**t, "factors": factors})
+    (tmp_path / "results").mkdir()
+    verdict.factor_rows(PAPER_REGIME, _factor_episodes()).to_csv(tmp_path / "results" / "factors.csv", index=False)
+    md = render(DEFAULT, t, MISSING)
+    line = next(x for x in md.splitlines() if x.startswith("**Why the authors' configuration scores"))
+    assert f"answer, {tmp_path}/results.md, read from its factors.csv" in line
+    assert line.endswith("): " + verdict.paragraph(verdict.factor_rows(PAPER_REGIME, _factor_episodes())))
+    assert "*behaviour cloning* (tawm-authors-code-bc against tawm-authors-code-our-planner" in line
 
 
 def test_question_three_reads_the_curve_over_store_size_against_the_own_store_baseline():
