@@ -14,7 +14,7 @@ from evaluate.study.profiles import Profile
 
 def factor_rows(profile: Profile, episodes: pd.DataFrame) -> pd.DataFrame:
     """Per factor and control period: both variants' success with intervals, and the verdict."""
-    cols = ["cause", "factor", "with", "without", "dt_ms", "with_value", "without_value", "verdict", "n_seeds"]
+    cols = ["cause", "factor", "with", "without", "dt_ms", "with_value", "without_value", "verdict", "n_tasks", "n_seeds"]
     if episodes.empty or not profile.factors:
         return pd.DataFrame(columns=cols)
     ep = episodes[(episodes.protocol == "ours") & episodes.final.astype(bool)]
@@ -28,7 +28,7 @@ def factor_rows(profile: Profile, episodes: pd.DataFrame) -> pd.DataFrame:
         for d in sorted(set(sa) & set(sb)):
             rows.append({"cause": cause, "factor": factor, "with": a, "without": b, "dt_ms": d, "with_value": answers.fmt(sa[d]),
                          "without_value": answers.fmt(sb[d]), "verdict": answers.compare(sa[d], sb[d], True),
-                         "n_seeds": int(sa[d]["n_seeds"])})
+                         "n_tasks": int(sa[d]["n_tasks"]), "n_seeds": int(sa[d]["n_seeds"])})
     return pd.DataFrame(rows, columns=cols)
 
 
@@ -43,7 +43,8 @@ def paragraph(rows: pd.DataFrame) -> str | None:
         parts = [f"{k} at {answers.ms(g.dt_ms[g.verdict == k].tolist())}"
                  for k in ("better", "worse", "indistinguishable", "untested") if (g.verdict == k).any()]
         head = g.iloc[0]
-        said.append(f"*{factor}* ({head['with']} against {head['without']}, {int(g.n_seeds.max())} seed(s)): "
+        said.append(f"*{factor}* ({head['with']} against {head['without']}, {int(g.n_tasks.max())} task(s) × "
+                    f"{int(g.n_seeds.max())} seed(s)): "
                     + "; ".join(parts))
     moved = pairs.index[pairs.moves].tolist()
     close = (f"What changes success: {'; '.join(moved)}." if moved

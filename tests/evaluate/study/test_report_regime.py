@@ -153,7 +153,7 @@ def test_the_verdict_names_the_factors_that_move_success_over_the_strata_both_ra
     assert set(found.factor) == {"behaviour cloning"} and list(found.dt_ms) == [25.0, 100.0]  # 500 ms: one side only
     assert list(found.verdict) == ["better", "indistinguishable"]
     text = verdict.paragraph(found)
-    assert text.startswith("*behaviour cloning* (tawm-authors-code-bc against tawm-authors-code-our-planner, 1 seed(s)): "
+    assert text.startswith("*behaviour cloning* (tawm-authors-code-bc against tawm-authors-code-our-planner, 1 task(s) × 1 seed(s)): "
                            "better at 25 ms; indistinguishable at 100 ms.")
     assert text.endswith("What changes success: behaviour cloning. "
                          "By cause, pairs that move success of those run: recipe 1 of 1.")
