@@ -33,11 +33,11 @@ def factor_rows(profile: Profile, episodes: pd.DataFrame) -> pd.DataFrame:
 
 
 def paragraph(rows: pd.DataFrame) -> str | None:
-    """One sentence per factor (where it helps, hurts, or changes nothing), then which matter, then, per
-    cause, how many of its pairs move success."""
+    """One sentence per factor (where it helps, hurts, or changes nothing), then which raise success and
+    which lower it, then, per cause, how many of its pairs move success."""
     if rows.empty:
         return None
-    pairs = rows.groupby("factor", sort=False).agg(cause=("cause", "first"), moves=("verdict", _moves))
+    pairs = rows.groupby("factor", sort=False).agg(cause=("cause", "first"), way=("verdict", _direction))
     said = []
     for factor, g in rows.groupby("factor", sort=False):
         parts = [f"{k} at {answers.ms(g.dt_ms[g.verdict == k].tolist())}"
@@ -46,10 +46,11 @@ def paragraph(rows: pd.DataFrame) -> str | None:
         said.append(f"*{factor}* ({head['with']} against {head['without']}, {int(g.n_tasks.max())} task(s) × "
                     f"{int(g.n_seeds.max())} seed(s)): "
                     + "; ".join(parts))
-    moved = pairs.index[pairs.moves].tolist()
-    close = (f"What changes success: {'; '.join(moved)}." if moved
-             else "No single change moves success outside its interval at any period run so far.")
-    counts = [f"{cause} {int(g.moves.sum())} of {len(g)}" for cause, g in pairs.groupby("cause", sort=False)]
+    way = pairs.way
+    heads = {"rises": "With it, success rises", "falls": "With it, success falls", "both": "Both ways, by period"}
+    close = " ".join(f"{head}: {'; '.join(way.index[way == k])}." for k, head in heads.items() if (way == k).any()) \
+        or "No single change moves success outside its interval at any period run so far."
+    counts = [f"{cause} {int(g.way.notna().sum())} of {len(g)}" for cause, g in pairs.groupby("cause", sort=False)]
     return (". ".join(said) + ". " + close + " By cause, pairs that move success of those run: "
             + ", ".join(counts) + ".")
 
@@ -65,6 +66,7 @@ def published(name: str) -> tuple[str, str] | None:
     return (found, f"{where}/results.md") if found else None
 
 
-def _moves(verdicts: pd.Series) -> bool:
-    """Whether a pair moves success outside the intervals at any period."""
-    return bool(verdicts.isin(["better", "worse"]).any())
+def _direction(verdicts: pd.Series) -> str | None:
+    """Which way a pair moves success outside the intervals: rises, falls, both (by period), or None."""
+    up, down = (verdicts == "better").any(), (verdicts == "worse").any()
+    return "both" if up and down else "rises" if up else "falls" if down else None

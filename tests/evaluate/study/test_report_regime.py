@@ -155,8 +155,12 @@ def test_the_verdict_names_the_factors_that_move_success_over_the_strata_both_ra
     text = verdict.paragraph(found)
     assert text.startswith("*behaviour cloning* (tawm-authors-code-bc against tawm-authors-code-our-planner, 1 task(s) × 1 seed(s)): "
                            "better at 25 ms; indistinguishable at 100 ms.")
-    assert text.endswith("What changes success: behaviour cloning. "
+    assert text.endswith("With it, success rises: behaviour cloning. "
                          "By cause, pairs that move success of those run: recipe 1 of 1.")
+    falls = verdict.paragraph(found.assign(verdict=["worse", "indistinguishable"]))
+    assert "With it, success falls: behaviour cloning. By cause" in falls and "rises" not in falls
+    mixed = verdict.paragraph(found.assign(verdict=["worse", "better"]))
+    assert "Both ways, by period: behaviour cloning. By cause" in mixed and "rises" not in mixed
     still = verdict.paragraph(found.assign(verdict="indistinguishable"))
     assert "at any period run so far." in still and still.endswith("recipe 0 of 1.")
     untested = verdict.paragraph(found.assign(verdict="untested"))  # no interval: not a result
