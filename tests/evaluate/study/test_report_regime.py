@@ -178,11 +178,11 @@ def test_the_default_report_quotes_the_verdict_of_the_published_paper_regime_ans
     factors = verdict.factor_rows(PAPER_REGIME, _factor_episodes())
     assert "factors" not in sections.appendix_tables(t) and "factors" in sections.appendix_tables({**t, "factors": factors})
     (tmp_path / "results").mkdir()
-    verdict.factor_rows(PAPER_REGIME, _factor_episodes()).to_csv(tmp_path / "results" / "factors.csv", index=False)
+    factors.to_csv(tmp_path / "results" / "factors.csv", index=False)
     md = render(DEFAULT, t, MISSING)
     line = next(x for x in md.splitlines() if x.startswith("**Why the authors' configuration scores"))
     assert f"answer, {tmp_path}/results.md, read from its factors.csv" in line
-    assert line.endswith("): " + verdict.paragraph(verdict.factor_rows(PAPER_REGIME, _factor_episodes())))
+    assert line.endswith("): " + verdict.paragraph(factors))  # the same paragraph after a round trip through CSV
     assert "*behaviour cloning* (tawm-authors-code-bc against tawm-authors-code-our-planner" in line
 
 
