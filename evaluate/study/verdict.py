@@ -46,9 +46,9 @@ def paragraph(rows: pd.DataFrame) -> str | None:
         said.append(f"*{factor}* ({head['with']} against {head['without']}, {int(g.n_tasks.max())} task(s) × "
                     f"{int(g.n_seeds.max())} seed(s)): "
                     + "; ".join(parts))
-    way = pairs.way
     heads = {"rises": "With it, success rises", "falls": "With it, success falls", "both": "Both ways, by period"}
-    close = " ".join(f"{head}: {'; '.join(way.index[way == k])}." for k, head in heads.items() if (way == k).any()) \
+    close = " ".join(f"{head}: {'; '.join(pairs.index[pairs.way == k])}." for k, head in heads.items()
+                     if (pairs.way == k).any()) \
         or "No single change moves success outside its interval at any period run so far."
     counts = [f"{cause} {int(g.way.notna().sum())} of {len(g)}" for cause, g in pairs.groupby("cause", sort=False)]
     return (". ".join(said) + ". " + close + " By cause, pairs that move success of those run: "
